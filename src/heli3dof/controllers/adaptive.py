@@ -1,0 +1,156 @@
+"""The paper's Lyapunov-based adaptive inverse-dynamics controller (Eqs. 7–12).
+
+For each axis • ∈ {ε, ψ, θ} with error e = • − •*:
+    reference model   s = ė + η e = •̇ − •̇_r,  •̇_r = •̇* − η e,  •̈_r = •̈* − η ė      (7)
+    regressors        Υ_ε = [ε̈_r, −cos ε],  Υ_ψ = ψ̈_r,  Υ_θ = θ̈_r                   (9)
+    true parameters   P_ε = [J_ε/L_a, G/L_a],  P_ψ = J_ψ/L_a,  P_θ = J_θ/L_h           (10)
+    control law       v1 = Υ_εᵀ P̂_ε − K_ε s_ε,  v2 = Υ_ψ P̂_ψ − K_ψ s_ψ,
+                      u2 = Υ_θ P̂_θ − K_θ s_θ                                          (11)
+    adaptation        dP̂/dt = −Γ Υ s  (forward Euler at the controller rate)          (12)
+and the autopilot (Eqs. 5–6) turns (v1, v2) into u1 and the pitch target θ*. The controller
+knows nothing of the plant: it starts from P̂(0) (zero in the paper).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from numba import njit
+
+from ..errors import ConfigError
+from .autopilot import (
+    SATURATIONS,
+    THETA_DERIVATIVES,
+    clip,
+    command_filter_matrices,
+    pitch_command,
+    thrust_and_pitch,
+)
+from .base import KernelController
+
+KIND = 0
+SIGNALS = (
+    "v1", "v2", "theta_star", "saturated",
+    "theta_cmd", "dtheta_cmd", "ddtheta_cmd", "s_eps", "s_psi", "s_theta",
+    "P_eps_J", "P_eps_G", "P_psi", "P_theta",
+)  # fmt: skip
+# Layout of the parameter vector ``cp``.
+_ETA, _K, _GAMMA, _LIMIT, _SAT, _DERIV, _DT, _FILT = 0, 3, 6, 10, 11, 12, 13, 14
+# Layout of the state vector ``cs``: P̂ (4), then the pitch-command memory (5).
+_PHAT, _MEM = 0, 4
+
+
+@njit(cache=True)
+def adaptive_step(cp, cs, y, r, sig):
+    """One sample of the controller: returns (u1, u2), updates ``cs`` and writes ``sig``."""
+    eps, psi, theta, d_eps, d_psi, d_theta = y[0], y[1], y[2], y[3], y[4], y[5]
+    eta_e, eta_p, eta_t = cp[_ETA], cp[_ETA + 1], cp[_ETA + 2]
+    limit, sat_mode, dt = cp[_LIMIT], cp[_SAT], cp[_DT]
+    # Reference model (7) for roll and yaw.
+    e_e, de_e = eps - r[0], d_eps - r[2]
+    e_p, de_p = psi - r[1], d_psi - r[3]
+    s_e = de_e + eta_e * e_e
+    s_p = de_p + eta_p * e_p
+    dd_eps_r = r[4] - eta_e * de_e
+    dd_psi_r = r[5] - eta_p * de_p
+    reg_g = -math.cos(eps)
+    # Control law (11a, 11b).
+    v1 = dd_eps_r * cs[_PHAT] + reg_g * cs[_PHAT + 1] - cp[_K] * s_e
+    v2 = dd_psi_r * cs[_PHAT + 2] - cp[_K + 1] * s_p
+    sat = 0.0
+    if sat_mode == 0.0:
+        v1, f1 = clip(v1, limit)
+        v2, f2 = clip(v2, limit)
+        sat = max(f1, f2)
+    u1, theta_star = thrust_and_pitch(v1, v2, eps)
+    if sat_mode == 1.0:
+        u1, sat = clip(u1, limit)
+    # Pitch loop on θ* (7c, 9c, 11c).
+    th_c, dth_c, ddth_c = pitch_command(cp[_DERIV], theta_star, dt, cp[_FILT:], cs[_MEM:])
+    e_t, de_t = theta - th_c, d_theta - dth_c
+    s_t = de_t + eta_t * e_t
+    dd_theta_r = ddth_c - eta_t * de_t
+    u2 = dd_theta_r * cs[_PHAT + 3] - cp[_K + 2] * s_t
+    if sat_mode != 2.0:
+        u2, f3 = clip(u2, limit)
+        sat = max(sat, f3)
+    sig[0], sig[1], sig[2], sig[3] = v1, v2, theta_star, sat
+    sig[4], sig[5], sig[6] = th_c, dth_c, ddth_c
+    sig[7], sig[8], sig[9] = s_e, s_p, s_t
+    for i in range(4):
+        sig[10 + i] = cs[_PHAT + i]
+    # Adaptation law (12), forward Euler: the estimate used at this sample is P̂_k.
+    cs[_PHAT] -= dt * cp[_GAMMA] * dd_eps_r * s_e
+    cs[_PHAT + 1] -= dt * cp[_GAMMA + 1] * reg_g * s_e
+    cs[_PHAT + 2] -= dt * cp[_GAMMA + 2] * dd_psi_r * s_p
+    cs[_PHAT + 3] -= dt * cp[_GAMMA + 3] * dd_theta_r * s_t
+    return u1, u2
+
+
+def _positive(name, values):
+    for v in values:
+        if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v) or v <= 0:
+            raise ConfigError(f"adaptive controller {name} must be finite and > 0, got {values!r}")
+
+
+@dataclass(frozen=True)
+class AdaptiveController(KernelController):
+    """Paper's controller; defaults are the gains of Sec. 4.1.
+
+    eta, K: per axis (ε, ψ, θ) [1/s and N s/rad-like gains]; gamma: adaptation gains for
+    (P_ε,J, P_ε,G, P_ψ, P_θ); limit: saturation level [N]; saturation: where it acts
+    (``SATURATIONS``); theta_derivative: θ* derivative method (``THETA_DERIVATIVES``);
+    filter_bandwidth: command filter ω [rad/s]; p_hat0: initial estimates (Eq. 10 order).
+    """
+
+    eta: tuple[float, float, float] = (40.0, 12.0, 16.0)
+    K: tuple[float, float, float] = (25.0, 2.5, 3.0)
+    gamma: tuple[float, float, float, float] = (4.5e-2, 0.3, 8e-3, 5e-2)
+    limit: float = 20.0
+    saturation: str = "virtual"
+    theta_derivative: str = "difference"
+    filter_bandwidth: float = 50.0
+    p_hat0: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
+    name: str = field(default="adaptive", init=False)
+
+    kind = KIND
+    signal_names = SIGNALS
+
+    def __post_init__(self):
+        for key, n in (("eta", 3), ("K", 3), ("gamma", 4), ("p_hat0", 4)):
+            value = tuple(getattr(self, key))
+            if len(value) != n:
+                raise ConfigError(f"adaptive controller {key} needs {n} values, got {value!r}")
+            object.__setattr__(self, key, tuple(float(v) for v in value))
+        _positive("eta", self.eta)
+        _positive("K", self.K)
+        _positive("gamma", self.gamma)
+        _positive("limit", (self.limit,))
+        _positive("filter_bandwidth", (self.filter_bandwidth,))
+        if not all(math.isfinite(v) for v in self.p_hat0):
+            raise ConfigError(f"adaptive controller p_hat0 must be finite, got {self.p_hat0!r}")
+        if self.saturation not in SATURATIONS:
+            raise ConfigError(f"saturation {self.saturation!r} is not valid; valid: {SATURATIONS}")
+        if self.theta_derivative not in THETA_DERIVATIVES:
+            raise ConfigError(
+                f"theta_derivative {self.theta_derivative!r} is not valid; valid: "
+                f"{THETA_DERIVATIVES}"
+            )
+
+    def kernel(self, dt: float) -> tuple[int, np.ndarray, np.ndarray]:
+        filt = command_filter_matrices(self.filter_bandwidth, dt)
+        cp = np.concatenate(
+            [
+                self.eta,
+                self.K,
+                self.gamma,
+                [self.limit, SATURATIONS.index(self.saturation)],
+                [THETA_DERIVATIVES.index(self.theta_derivative), dt],
+                filt,
+                [self.filter_bandwidth],
+            ]
+        )
+        cs = np.concatenate([self.p_hat0, np.zeros(5)])
+        return KIND, cp, cs

@@ -1,0 +1,79 @@
+"""The decoupling autopilot shared by the controllers (Eqs. 5–6) and θ* derivative methods.
+
+Virtual inputs v1 = cos θ · u1 and v2 = cos ε sin θ · u1 (Eq. 2) are realised by the thrust
+u1 = S √(v1² + v2²/cos² ε) (Eq. 5, S = sgn v1, 0 when v1 = 0) and the pitch command
+θ* = atan(v2 / (cos ε · v1)) (Eq. 6; ±π/2 with the sign of v2 when v1 = 0, 0 when both are 0).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import scipy.linalg
+from numba import njit
+
+#: θ* derivative methods: backward differences between samples, command filter, zero.
+THETA_DERIVATIVES = ("difference", "filter", "zero")
+#: Saturation placement: on (v1, v2, u2) as in Fig. 6e, on (u1, u2), or none.
+SATURATIONS = ("virtual", "inputs", "none")
+
+
+@njit(cache=True)
+def thrust_and_pitch(v1, v2, eps):
+    """(u1, θ*) from the virtual inputs (Eqs. 5 and 6) [N, rad]."""
+    cos_eps = math.cos(eps)
+    if v1 == 0.0:
+        theta_star = 0.0 if v2 == 0.0 else math.copysign(0.5 * math.pi, v2)
+        return 0.0, theta_star
+    u1 = math.copysign(math.sqrt(v1 * v1 + v2 * v2 / (cos_eps * cos_eps)), v1)
+    return u1, math.atan(v2 / (cos_eps * v1))
+
+
+@njit(cache=True)
+def clip(value, limit):
+    """``value`` limited to ±``limit``; returns (clipped value, 1.0 if clipped else 0.0)."""
+    if value > limit:
+        return limit, 1.0
+    if value < -limit:
+        return -limit, 1.0
+    return value, 0.0
+
+
+def command_filter_matrices(bandwidth: float, dt: float) -> np.ndarray:
+    """Exact zero-order-hold discretisation of the filter ω²/(s+ω)² acting on θ*.
+
+    Returns [Φ11, Φ12, Φ21, Φ22, Γ1, Γ2] for the state (θ_c, θ̇_c).
+    """
+    w = bandwidth
+    a = np.array([[0.0, 1.0, 0.0], [-w * w, -2.0 * w, w * w], [0.0, 0.0, 0.0]])
+    m = scipy.linalg.expm(a * dt)
+    return np.array([m[0, 0], m[0, 1], m[1, 0], m[1, 1], m[0, 2], m[1, 2]])
+
+
+@njit(cache=True)
+def pitch_command(method, theta_star, dt, filt, mem):
+    """Pitch command (θ_c, θ̇_c, θ̈_c) for the pitch loop from θ* at this sample.
+
+    ``mem`` holds [θ*_{k−1}, θ̇*_{k−1}, first-sample flag, θ_c, θ̇_c] and is updated in place.
+    method 0: θ_c = θ*, derivatives by backward differences (zero at the first sample);
+    method 1: critically damped command filter (``filt`` from ``command_filter_matrices``),
+    initialised at θ* on the first sample; method 2: θ_c = θ*, derivatives zero.
+    """
+    first = mem[2] == 0.0
+    mem[2] = 1.0
+    if method == 0:
+        rate = 0.0 if first else (theta_star - mem[0]) / dt
+        accel = 0.0 if first else (rate - mem[1]) / dt
+        mem[0], mem[1] = theta_star, rate
+        return theta_star, rate, accel
+    if method == 1:
+        if first:
+            mem[3], mem[4] = theta_star, 0.0
+        pos, vel = mem[3], mem[4]
+        w2 = filt[6] * filt[6]
+        accel = w2 * (theta_star - pos) - 2.0 * filt[6] * vel
+        mem[3] = filt[0] * pos + filt[1] * vel + filt[4] * theta_star
+        mem[4] = filt[2] * pos + filt[3] * vel + filt[5] * theta_star
+        return pos, vel, accel
+    return theta_star, 0.0, 0.0

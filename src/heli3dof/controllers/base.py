@@ -1,0 +1,51 @@
+"""The controller protocol and the shared machinery of the built-in (compiled) controllers.
+
+Any object with ``name``, ``signal_names``, ``init(dt) -> state`` and
+``step(t, y, ref, state) -> (u, state, signals)`` can drive the engine (plain Python loop).
+``y`` is the measured state (6,), ``ref`` the reference row [ε*, ψ*, ε̇*, ψ̇*, ε̈*, ψ̈*],
+``u`` = (u1, u2) [N], ``signals`` an array matching ``signal_names``. The first four signals
+of every built-in controller are v1, v2, θ* and a saturation flag (used by the metrics).
+
+Built-in controllers also expose ``kernel(dt) -> (kind, params, state0)`` so the engine can
+run them in its compiled loop; their Python ``step`` calls the very same compiled function.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+COMMON_SIGNALS = ("v1", "v2", "theta_star", "saturated")
+
+
+@dataclass(frozen=True)
+class KernelState:
+    """Explicit state of a built-in controller: its parameter vector and its memory."""
+
+    params: np.ndarray
+    memory: np.ndarray
+
+
+class KernelController:
+    """Mixin giving a built-in controller the plain-Python protocol on top of ``kernel``."""
+
+    kind: int
+    signal_names: tuple[str, ...]
+
+    def kernel(self, dt: float) -> tuple[int, np.ndarray, np.ndarray]:  # pragma: no cover
+        raise NotImplementedError
+
+    def init(self, dt: float) -> KernelState:
+        _, params, memory = self.kernel(dt)
+        return KernelState(params, memory)
+
+    def step(self, t: float, y, ref, state: KernelState):
+        from .dispatch import controller_step
+
+        memory = state.memory.copy()
+        signals = np.zeros(len(self.signal_names))
+        u = controller_step(
+            self.kind, state.params, memory, np.asarray(y, float), np.asarray(ref, float), signals
+        )
+        return np.array(u), KernelState(state.params, memory), signals

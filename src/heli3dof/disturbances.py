@@ -1,0 +1,93 @@
+"""Disturbances: state jumps, external input torques and measurement offsets.
+
+Times are rounded up to the controller's sample grid: a jump is applied to the state at the
+first sample at or after its time (before the controller reads it); torques and offsets are
+held over whole samples (zero-order hold), active for start <= t < end.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .errors import ConfigError
+
+STATE_AXES = ("eps", "psi", "theta", "deps", "dpsi", "dtheta")
+ANGLE_AXES = STATE_AXES[:3]
+
+
+def _axis(value: str, valid: tuple[str, ...]) -> int:
+    if value not in valid:
+        raise ConfigError(f"disturbance axis {value!r} is not valid; valid: {list(valid)}")
+    return valid.index(value)
+
+
+def _number(name: str, value, allow_inf=False) -> float:
+    ok = isinstance(value, int | float) and not isinstance(value, bool)
+    if not ok or math.isnan(value) or (math.isinf(value) and not allow_inf):
+        raise ConfigError(f"disturbance {name} must be a finite number, got {value!r}")
+    return float(value)
+
+
+@dataclass(frozen=True)
+class StateJump:
+    """Add ``value`` [rad or rad/s] to state ``axis`` (one of STATE_AXES) at ``time`` [s]."""
+
+    time: float
+    axis: str
+    value: float
+
+    def __post_init__(self):
+        _axis(self.axis, STATE_AXES)
+        if _number("time", self.time) < 0:
+            raise ConfigError(f"disturbance time must be >= 0, got {self.time!r}")
+        _number("value", self.value)
+
+
+@dataclass(frozen=True)
+class _Window:
+    axis: str
+    value: float
+    start: float = 0.0
+    end: float = math.inf
+
+    def __post_init__(self):
+        _axis(self.axis, ANGLE_AXES)
+        _number("value", self.value)
+        start, end = _number("start", self.start), _number("end", self.end, allow_inf=True)
+        if start < 0 or end <= start:
+            raise ConfigError(f"disturbance window needs 0 <= start < end, got {start}, {end}")
+
+
+class InputTorque(_Window):
+    """External torque ``value`` [N m] on ``axis`` (eps, psi, theta) for start <= t < end [s]."""
+
+
+class MeasurementOffset(_Window):
+    """Offset ``value`` [rad] added to the measured angle ``axis`` for start <= t < end [s]."""
+
+
+@dataclass(frozen=True)
+class Disturbances:
+    jumps: tuple[StateJump, ...] = ()
+    torques: tuple[InputTorque, ...] = ()
+    offsets: tuple[MeasurementOffset, ...] = ()
+
+    def encode(self, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Arrays for the engine: jumps (n, 3) [sample, state index, value]; torques and
+        offsets (n, 4) [first sample, end sample (exclusive), axis index, value]."""
+
+        def sample(t: float) -> float:
+            return math.inf if math.isinf(t) else float(math.ceil(t / dt - 1e-9))
+
+        jumps = np.array(
+            [[sample(j.time), STATE_AXES.index(j.axis), j.value] for j in self.jumps], float
+        ).reshape(-1, 3)
+
+        def windows(items):
+            rows = [[sample(w.start), sample(w.end), ANGLE_AXES.index(w.axis), w.value] for w in items]
+            return np.array(rows, float).reshape(-1, 4)
+
+        return jumps, windows(self.torques), windows(self.offsets)

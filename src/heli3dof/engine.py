@@ -1,0 +1,217 @@
+"""Sampled-data simulation: controller at fs with zero-order hold, plant by RK4 substeps.
+
+One loop (``_loop``) serves every path: compiled with numba for the built-in controllers,
+mapped over runs in parallel (``prange``) for batches, and run as plain Python for user
+controllers or with ``NUMBA_DISABLE_JIT=1`` (bit-identical to the compiled path).
+
+At each sample k (t = k/fs): pending state jumps are applied; the run stops if the state left
+its bounds; the controller reads the measured state (true state plus offsets); the state,
+input and controller signals are recorded; then the plant is integrated over one sample with
+u and the external torques held.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit, prange
+
+from .controllers.dispatch import controller_step
+from .disturbances import Disturbances
+from .errors import ConfigError
+from .metrics import N_METRICS, tracking_metrics
+from .params import HeliParams
+from .plant import rk4_step
+from .references import Reference
+from .results import SimResult
+
+STATUS_MESSAGES = (
+    "completed",
+    "state became non-finite",
+    "roll angle left its bound",
+    "pitch angle left its bound",
+    "an angular rate left its bound",
+    "controller output became non-finite",
+)
+
+
+@dataclass(frozen=True)
+class Limits:
+    """Bounds whose violation stops a run as lost control: |ε|, |θ| [rad], |rates| [rad/s].
+
+    Beyond |θ| = π/2 the rotors push the arm down (cos θ < 0) and at |ε| = π/2 Eq. 5
+    is singular (cos ε = 0), so the defaults end the run there.
+    """
+
+    max_roll: float = 0.5 * math.pi
+    max_pitch: float = 0.5 * math.pi
+    max_rate: float = 50.0
+
+    def __post_init__(self):
+        for name in ("max_roll", "max_pitch", "max_rate"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int | float) or not value > 0:
+                raise ConfigError(f"limits.{name} must be a number > 0, got {value!r}")
+
+    def vector(self) -> np.ndarray:
+        return np.array([self.max_roll, self.max_pitch, self.max_rate], float)
+
+
+@njit(cache=True)
+def _state_status(x, limits):
+    for i in range(6):
+        if not math.isfinite(x[i]):
+            return 1
+    if abs(x[0]) > limits[0]:
+        return 2
+    if abs(x[2]) > limits[1]:
+        return 3
+    for i in range(3, 6):
+        if abs(x[i]) > limits[2]:
+            return 4
+    return 0
+
+
+@njit(cache=True)
+def _loop(step, p, x0, kind, cp, cs, ref, jumps, torques, offsets, dt, substeps, limits, X, U, SIG):
+    """Run one closed loop; fills X (n, 6), U (n, 2), SIG (n, m); returns (status, samples)."""
+    n = ref.shape[0]
+    x = x0.copy()
+    y = np.empty(6)
+    tau = np.zeros(3)
+    h = dt / substeps
+    for k in range(n):
+        for j in range(jumps.shape[0]):
+            if jumps[j, 0] == k:
+                x[int(jumps[j, 1])] += jumps[j, 2]
+        status = _state_status(x, limits)
+        if status != 0:
+            return status, k
+        y[:] = x
+        for j in range(offsets.shape[0]):
+            if offsets[j, 0] <= k < offsets[j, 1]:
+                y[int(offsets[j, 2])] += offsets[j, 3]
+        u1, u2 = step(kind, k * dt, cp, cs, y, ref[k], SIG[k])
+        if not (math.isfinite(u1) and math.isfinite(u2)):
+            return 5, k
+        X[k] = x
+        U[k, 0], U[k, 1] = u1, u2
+        if k == n - 1:
+            break
+        tau[:] = 0.0
+        for j in range(torques.shape[0]):
+            if torques[j, 0] <= k < torques[j, 1]:
+                tau[int(torques[j, 2])] += torques[j, 3]
+        for _ in range(substeps):
+            rk4_step(x, u1, u2, tau, p, h)
+    return 0, n
+
+
+@njit(cache=True)
+def _builtin_step(kind, t, cp, cs, y, r, sig):
+    return controller_step(kind, cp, cs, y, r, sig)
+
+
+@njit(cache=True, parallel=True)
+def _batch(P, X0, kind, CP, CS, REFS, jumps, torques, offsets, dt, substeps, limits, n_sig, X, U, S):
+    """Runs i = 0..N-1 in parallel; returns (status (N,), samples (N,), metrics (N, M)).
+
+    REFS is (1 or N, n, 6); X, U, S are (N, n, ·) to keep the series or (0, 0, 0) to drop them.
+    """
+    N = P.shape[0]
+    n = REFS.shape[1]
+    status = np.zeros(N, np.int64)
+    samples = np.zeros(N, np.int64)
+    metrics = np.full((N, N_METRICS), np.nan)
+    keep = X.shape[0] == N
+    for i in prange(N):
+        ref = REFS[i if REFS.shape[0] == N else 0]
+        xs = X[i] if keep else np.zeros((n, 6))
+        us = U[i] if keep else np.zeros((n, 2))
+        ss = S[i] if keep else np.zeros((n, n_sig))
+        cs = CS[i].copy()
+        status[i], samples[i] = _loop(
+            _builtin_step, P[i], X0[i], kind, CP[i], cs, ref,
+            jumps, torques, offsets, dt, substeps, limits, xs, us, ss,
+        )  # fmt: skip
+        tracking_metrics(dt, xs, us, ss, ref, samples[i], metrics[i])
+    return status, samples, metrics
+
+
+def _check_timing(duration: float, fs: float, substeps: int) -> int:
+    if not (isinstance(fs, int | float) and fs > 0 and math.isfinite(fs)):
+        raise ConfigError(f"sample rate fs must be a positive number [Hz], got {fs!r}")
+    if not (isinstance(duration, int | float) and duration > 0 and math.isfinite(duration)):
+        raise ConfigError(f"duration must be a positive number [s], got {duration!r}")
+    if isinstance(substeps, bool) or not isinstance(substeps, int) or substeps < 1:
+        raise ConfigError(f"substeps must be an integer >= 1, got {substeps!r}")
+    return int(round(duration * fs)) + 1
+
+
+def _python_step(controller, dt):
+    """Adapter from the engine's step signature to the plain-Python controller protocol."""
+    state = controller.init(dt)
+
+    def step(kind, t, cp, cs, y, r, sig):
+        nonlocal state
+        u, state, signals = controller.step(t, y.copy(), r.copy(), state)
+        sig[:] = signals
+        return float(u[0]), float(u[1])
+
+    return step
+
+
+def simulate(
+    plant: HeliParams,
+    controller,
+    reference: Reference,
+    *,
+    duration: float,
+    fs: float = 100.0,
+    substeps: int = 10,
+    x0=(0.0, 0.0, 0.0, 0.0, 0.0, 0.0),
+    disturbances: Disturbances = Disturbances(),
+    limits: Limits = Limits(),
+    python: bool = False,
+    meta: dict | None = None,
+) -> SimResult:
+    """Simulate one closed loop and return its ``SimResult``.
+
+    Built-in controllers run in the compiled loop unless ``python`` is true; any other object
+    following the controller protocol runs in the same loop as plain Python.
+    """
+    n = _check_timing(duration, fs, substeps)
+    dt = 1.0 / fs
+    x0 = np.asarray(x0, float)
+    if x0.shape != (6,) or not np.all(np.isfinite(x0)):
+        raise ConfigError(f"x0 must be 6 finite numbers [ε, ψ, θ, ε̇, ψ̇, θ̇], got {x0.tolist()}")
+    t = np.arange(n) * dt
+    ref = reference.sample(t)
+    jumps, torques, offsets = disturbances.encode(dt)
+    X, U = np.zeros((n, 6)), np.zeros((n, 2))
+    SIG = np.zeros((n, len(controller.signal_names)))
+    args = (plant.vector(), x0)
+    tail = (ref, jumps, torques, offsets, dt, substeps, limits.vector(), X, U, SIG)
+    if hasattr(controller, "kernel") and not python:
+        kind, cp, cs = controller.kernel(dt)
+        status, k_end = _loop(_builtin_step, *args, kind, cp, cs.copy(), *tail)
+    else:
+        empty = np.zeros(0)
+        status, k_end = _loop.py_func(_python_step(controller, dt), *args, -1, empty, empty, *tail)
+    message = STATUS_MESSAGES[status]
+    if status:
+        message += f" at t = {k_end * dt:.2f} s"
+    return SimResult(
+        t=t[:k_end],
+        x=X[:k_end],
+        ref=ref[:k_end],
+        u=U[:k_end],
+        signals={name: SIG[:k_end, i] for i, name in enumerate(controller.signal_names)},
+        success=status == 0,
+        message=message,
+        t_fail=None if status == 0 else k_end * dt,
+        dt=dt,
+        meta=dict(meta or {}),
+    )

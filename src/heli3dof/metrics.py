@@ -1,0 +1,78 @@
+"""Performance metrics: σ_e and σ_c of Eq. 15 with their per-axis parts, and the usual ones.
+
+    σ_e = ∫ (e_ε² + e_ψ² + e_θ²) dt,  e_θ = θ − θ*   (trapezoid on the sample grid)
+    σ_c = ∫ (v1² + v2² + u2²) dt                     (exact for the zero-order-held inputs)
+
+``tracking_metrics`` is compiled and shared by single runs and the batch engine.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+AXES = ("eps", "psi", "theta")
+METRIC_NAMES = (
+    "sigma_e_eps", "sigma_e_psi", "sigma_e_theta",
+    "sigma_c_v1", "sigma_c_v2", "sigma_c_u2",
+    "max_abs_e_eps", "max_abs_e_psi", "max_abs_e_theta",
+    "rms_e_eps", "rms_e_psi", "rms_e_theta",
+    "saturation_fraction",
+)  # fmt: skip
+N_METRICS = len(METRIC_NAMES)
+
+
+@njit(cache=True)
+def tracking_metrics(dt, X, U, SIG, ref, n, out):
+    """Fill ``out`` (N_METRICS,) from the first ``n`` samples of a run (NaN if n < 2).
+
+    X (·, 6) states, U (·, 2) inputs, SIG (·, ≥4) with v1, v2, θ*, saturation flag first,
+    ref (·, 6) the reference rows.
+    """
+    out[:] = np.nan
+    if n < 2:
+        return
+    out[:12] = 0.0
+    span = (n - 1) * dt
+    for k in range(n):
+        w = 0.5 * dt if k == 0 or k == n - 1 else dt
+        for a in range(3):
+            e = X[k, a] - (SIG[k, 2] if a == 2 else ref[k, a])
+            out[a] += w * e * e
+            out[6 + a] = max(out[6 + a], abs(e))
+    sat = 0.0
+    for k in range(n - 1):
+        out[3] += dt * SIG[k, 0] * SIG[k, 0]
+        out[4] += dt * SIG[k, 1] * SIG[k, 1]
+        out[5] += dt * U[k, 1] * U[k, 1]
+        sat += SIG[k, 3]
+    for a in range(3):
+        out[9 + a] = math.sqrt(out[a] / span)
+    out[12] = sat / (n - 1)
+
+
+def metrics_dict(values: np.ndarray) -> dict[str, float]:
+    """Named metrics with the totals σ_e and σ_c added."""
+    d = {name: float(v) for name, v in zip(METRIC_NAMES, values, strict=True)}
+    d["sigma_e"] = d["sigma_e_eps"] + d["sigma_e_psi"] + d["sigma_e_theta"]
+    d["sigma_c"] = d["sigma_c_v1"] + d["sigma_c_v2"] + d["sigma_c_u2"]
+    return d
+
+
+def settling_time(t: np.ndarray, e: np.ndarray, events, tol: float = 0.02) -> float:
+    """Longest time, over the intervals between ``events`` [s], from an event until |e| stays
+    below ``tol`` up to the next event (or the end); inf if it never settles in an interval."""
+    bounds = sorted({float(t[0]), *(float(v) for v in events if t[0] <= v < t[-1])}) + [np.inf]
+    worst = 0.0
+    for start, stop in zip(bounds[:-1], bounds[1:], strict=True):
+        inside = (t >= start) & (t < stop)
+        big = np.flatnonzero(inside & (np.abs(e) >= tol))
+        if big.size == 0:
+            continue
+        last = big[-1]
+        if last + 1 >= t.size or t[last + 1] >= stop:
+            return math.inf
+        worst = max(worst, t[last + 1] - start)
+    return worst

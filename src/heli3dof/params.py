@@ -1,0 +1,104 @@
+"""Physical parameters of the 3-DOF helicopter (Eq. 1, Table 1).
+
+All quantities are SI: masses in kg, lengths in m, inertias in kg m², g in m/s².
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .errors import ConfigError
+
+#: Order of the plant vector handed to the compiled dynamics.
+PLANT_VECTOR = ("G", "L_a", "L_h", "J_eps", "J_psi", "J_theta")
+#: Names of the regressor parameters of Eq. 10, in the order of ``regressor_params``.
+REGRESSOR_NAMES = ("P_eps_J", "P_eps_G", "P_psi", "P_theta")
+
+
+@dataclass(frozen=True)
+class HeliParams:
+    """Plant parameters; the defaults are the paper's Table 1.
+
+    M_h: helicopter mass [kg]; M_w: counterweight mass [kg];
+    L_a: arm from the pivot to the rotors [m]; L_w: arm from the pivot to the counterweight [m];
+    L_h: distance between the rotors [m]; g: gravity [m/s²];
+    J_eps, J_psi, J_theta: inertias about roll/elevation, yaw/travel and pitch [kg m²].
+    """
+
+    M_h: float = 1.42
+    M_w: float = 1.87
+    L_a: float = 0.66
+    L_w: float = 0.66
+    L_h: float = 0.17
+    g: float = 9.81
+    J_eps: float = 1.0348
+    J_psi: float = 1.0348
+    J_theta: float = 0.0451
+
+    def __post_init__(self):
+        for field in dataclasses.fields(self):
+            value = getattr(self, field.name)
+            if isinstance(value, bool) or not isinstance(value, int | float):
+                raise ConfigError(f"plant parameter {field.name!r} must be a number, got {value!r}")
+            if not math.isfinite(value) or value <= 0:
+                raise ConfigError(
+                    f"plant parameter {field.name!r} must be finite and > 0, got {value!r}"
+                )
+            object.__setattr__(self, field.name, float(value))
+
+    @property
+    def G(self) -> float:
+        """Gravity torque coefficient of Eq. 1a, G = g (M_h L_a − M_w L_w) [N m]."""
+        return self.g * (self.M_h * self.L_a - self.M_w * self.L_w)
+
+    @property
+    def hover_thrust(self) -> float:
+        """Total thrust u1 that holds ε = θ = 0 at rest, −G / L_a [N]."""
+        return -self.G / self.L_a
+
+    def regressor_params(self) -> np.ndarray:
+        """True values of the adapted parameters (Eq. 10): [J_ε/L_a, G/L_a, J_ψ/L_a, J_θ/L_h]."""
+        return np.array(
+            [self.J_eps / self.L_a, self.G / self.L_a, self.J_psi / self.L_a, self.J_theta / self.L_h]
+        )
+
+    def vector(self) -> np.ndarray:
+        """Parameters in the order of ``PLANT_VECTOR`` for the compiled dynamics."""
+        return np.array([self.G, self.L_a, self.L_h, self.J_eps, self.J_psi, self.J_theta])
+
+    def with_mass_factor(self, factor: float, *, inertias: bool = True) -> HeliParams:
+        """Masses (and, by default, the three inertias) scaled by ``factor``."""
+        if not factor > 0:
+            raise ConfigError(f"mass factor must be > 0, got {factor!r}")
+        scaled = {"M_h": self.M_h * factor, "M_w": self.M_w * factor}
+        if inertias:
+            scaled |= {n: getattr(self, n) * factor for n in ("J_eps", "J_psi", "J_theta")}
+        return dataclasses.replace(self, **scaled)
+
+
+PLANT_PRESETS: dict[str, HeliParams] = {"paper": HeliParams()}
+
+
+def plant_from(preset: str = "paper", **overrides) -> HeliParams:
+    """A preset with overrides; unknown presets or keys are ``ConfigError``."""
+    if preset not in PLANT_PRESETS:
+        raise ConfigError(f"unknown plant preset {preset!r}; valid: {sorted(PLANT_PRESETS)}")
+    names = {f.name for f in dataclasses.fields(HeliParams)}
+    unknown = sorted(set(overrides) - names)
+    if unknown:
+        raise ConfigError(f"unknown plant parameter(s) {unknown}; valid: {sorted(names)}")
+    return dataclasses.replace(PLANT_PRESETS[preset], **overrides)
+
+
+def forces_from_inputs(u1, u2):
+    """Front and back rotor forces from u1 = F_f + F_b, u2 = F_f − F_b [N]."""
+    return 0.5 * (np.asarray(u1) + u2), 0.5 * (np.asarray(u1) - u2)
+
+
+def inputs_from_forces(f_front, f_back):
+    """(u1, u2) from the front and back rotor forces [N]."""
+    return np.asarray(f_front) + f_back, np.asarray(f_front) - f_back

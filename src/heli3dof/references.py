@@ -1,0 +1,114 @@
+"""Reference trajectories for roll ε* and yaw ψ* with analytic first and second derivatives.
+
+An axis reference is a sum of components: ``Steps`` (level changes through the critically
+damped filter ω_n² / (s + ω_n)², as in Fig. 3) and ``Sine``. ``Reference.sample(t)`` returns
+an array (len(t), 6) with columns [ε*, ψ*, ε̇*, ψ̇*, ε̈*, ψ̈*].
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .errors import ConfigError
+
+
+def _finite(name: str, value, *, positive=False, nonneg=False) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
+        raise ConfigError(f"{name} must be a finite number, got {value!r}")
+    if positive and value <= 0:
+        raise ConfigError(f"{name} must be > 0, got {value!r}")
+    if nonneg and value < 0:
+        raise ConfigError(f"{name} must be >= 0, got {value!r}")
+    return float(value)
+
+
+@dataclass(frozen=True)
+class Steps:
+    """Piecewise-constant targets ``levels[i]`` from ``times[i]`` [s], filtered by
+    ω_n²/(s+ω_n)² with ``omega_n`` [rad/s]; the level before the first step is ``initial`` [rad]."""
+
+    times: tuple[float, ...]
+    levels: tuple[float, ...]
+    omega_n: float = 2.0
+    initial: float = 0.0
+
+    def __post_init__(self):
+        times = tuple(_finite(f"steps.times[{i}]", v, nonneg=True) for i, v in enumerate(self.times))
+        levels = tuple(_finite(f"steps.levels[{i}]", v) for i, v in enumerate(self.levels))
+        if len(times) != len(levels):
+            raise ConfigError(
+                f"steps.times and steps.levels must have equal lengths, got {len(times)} and "
+                f"{len(levels)}"
+            )
+        if any(b < a for a, b in zip(times, times[1:], strict=False)):
+            raise ConfigError(f"steps.times must be non-decreasing, got {list(times)}")
+        object.__setattr__(self, "times", times)
+        object.__setattr__(self, "levels", levels)
+        object.__setattr__(self, "omega_n", _finite("steps.omega_n", self.omega_n, positive=True))
+        object.__setattr__(self, "initial", _finite("steps.initial", self.initial))
+
+    def sample(self, t: np.ndarray) -> np.ndarray:
+        """(3, len(t)): value, first and second derivative."""
+        w = self.omega_n
+        out = np.zeros((3, t.size))
+        out[0] = self.initial
+        previous = self.initial
+        for t0, level in zip(self.times, self.levels, strict=True):
+            jump, previous = level - previous, level
+            tau = np.maximum(t - t0, 0.0)
+            on = t >= t0
+            decay = np.exp(-w * tau)
+            out[0] += np.where(on, jump * (1.0 - (1.0 + w * tau) * decay), 0.0)
+            out[1] += np.where(on, jump * w * w * tau * decay, 0.0)
+            out[2] += np.where(on, jump * w * w * (1.0 - w * tau) * decay, 0.0)
+        return out
+
+
+@dataclass(frozen=True)
+class Sine:
+    """``amplitude`` sin(``frequency`` t + ``phase``) + ``offset`` [rad, rad/s, rad, rad]."""
+
+    amplitude: float
+    frequency: float
+    phase: float = 0.0
+    offset: float = 0.0
+
+    def __post_init__(self):
+        for name in ("amplitude", "frequency", "phase", "offset"):
+            value = _finite(f"sine.{name}", getattr(self, name), positive=name == "frequency")
+            object.__setattr__(self, name, value)
+
+    def sample(self, t: np.ndarray) -> np.ndarray:
+        a, w = self.amplitude, self.frequency
+        arg = w * t + self.phase
+        return np.stack([a * np.sin(arg) + self.offset, a * w * np.cos(arg), -a * w * w * np.sin(arg)])
+
+
+Component = Steps | Sine
+
+
+@dataclass(frozen=True)
+class Reference:
+    """Roll and yaw references, each a tuple of summed components (empty: zero)."""
+
+    eps: tuple[Component, ...] = ()
+    psi: tuple[Component, ...] = ()
+
+    def sample(self, t) -> np.ndarray:
+        """Array (len(t), 6): [ε*, ψ*, ε̇*, ψ̇*, ε̈*, ψ̈*] at times ``t`` [s]."""
+        t = np.asarray(t, dtype=float)
+        out = np.zeros((t.size, 6))
+        for axis, components in enumerate((self.eps, self.psi)):
+            for component in components:
+                value, rate, accel = component.sample(t)
+                out[:, axis] += value
+                out[:, 2 + axis] += rate
+                out[:, 4 + axis] += accel
+        return out
+
+    def step_times(self) -> list[float]:
+        """Times of all level changes (used for settling metrics)."""
+        return sorted({t for c in (*self.eps, *self.psi) if isinstance(c, Steps) for t in c.times})
