@@ -127,7 +127,7 @@ def _batch(P, X0, kind, CP, CS, REFS, jumps, torques, offsets, dt, substeps, lim
     metrics = np.full((N, N_METRICS), np.nan)
     keep = X.shape[0] == N
     for i in prange(N):
-        ref = REFS[i if REFS.shape[0] == N else 0]
+        ref = REFS[i % REFS.shape[0]]
         xs = X[i] if keep else np.zeros((n, 6))
         us = U[i] if keep else np.zeros((n, 2))
         ss = S[i] if keep else np.zeros((n, n_sig))
@@ -215,3 +215,73 @@ def simulate(
         dt=dt,
         meta=dict(meta or {}),
     )
+
+
+@dataclass(frozen=True)
+class BatchResult:
+    """N runs of one controller: ``metrics`` (N, len(METRIC_NAMES)), ``status`` (N,) codes
+    into STATUS_MESSAGES, ``samples`` recorded per run, and the series if kept."""
+
+    status: np.ndarray
+    samples: np.ndarray
+    metrics: np.ndarray
+    dt: float
+    x: np.ndarray | None = None
+    u: np.ndarray | None = None
+    signals: np.ndarray | None = None
+
+    @property
+    def success(self) -> np.ndarray:
+        return self.status == 0
+
+    def messages(self) -> list[str]:
+        return [
+            STATUS_MESSAGES[s] + ("" if s == 0 else f" at t = {k * self.dt:.2f} s")
+            for s, k in zip(self.status, self.samples, strict=True)
+        ]
+
+
+def simulate_batch(
+    plants,
+    controller,
+    reference: Reference,
+    *,
+    duration: float,
+    fs: float = 100.0,
+    substeps: int = 10,
+    x0=None,
+    disturbances: Disturbances = Disturbances(),
+    limits: Limits = Limits(),
+    controllers=None,
+    keep_series: bool = False,
+) -> BatchResult:
+    """Run N closed loops in parallel (numba ``prange``), one per plant in ``plants``.
+
+    ``x0`` is (6,) or (N, 6); ``controllers`` optionally gives one configuration of the same
+    controller type per run (e.g. swept gains) instead of the shared ``controller``.
+    Each run is exactly the single-run loop of ``simulate``.
+    """
+    n = _check_timing(duration, fs, substeps)
+    dt = 1.0 / fs
+    P = np.array([p.vector() for p in plants], float)
+    N = P.shape[0]
+    X0 = np.broadcast_to(np.zeros(6) if x0 is None else np.asarray(x0, float), (N, 6)).copy()
+    configs = [controller] * N if controllers is None else list(controllers)
+    if len(configs) != N or len({type(c) for c in configs}) != 1:
+        raise ConfigError("controllers must be one configuration per plant, all of one type")
+    kernels = [c.kernel(dt) for c in configs]
+    kind = kernels[0][0]
+    CP = np.array([k[1] for k in kernels])
+    CS = np.array([k[2] for k in kernels])
+    refs = reference.sample(np.arange(n) * dt)[None]
+    jumps, torques, offsets = disturbances.encode(dt)
+    n_sig = len(configs[0].signal_names)
+    shape = (N, n) if keep_series else (0, 0)
+    X, U = np.zeros((*shape, 6)), np.zeros((*shape, 2))
+    S = np.zeros((*shape, n_sig if keep_series else 0))
+    status, samples, metrics = _batch(
+        P, X0, kind, CP, CS, refs, jumps, torques, offsets, dt, substeps, limits.vector(),
+        n_sig, X, U, S,
+    )  # fmt: skip
+    series = (X, U, S) if keep_series else (None, None, None)
+    return BatchResult(status, samples, metrics, dt, *series)

@@ -14,7 +14,7 @@ import numpy as np
 from .errors import ConfigError
 
 #: Order of the plant vector handed to the compiled dynamics.
-PLANT_VECTOR = ("G", "L_a", "L_h", "J_eps", "J_psi", "J_theta")
+PLANT_VECTOR = ("G/J_eps", "L_a/J_eps", "L_a/J_psi", "L_h/J_theta", "1/J_eps", "1/J_psi", "1/J_theta")
 #: Names of the regressor parameters of Eq. 10, in the order of ``regressor_params``.
 REGRESSOR_NAMES = ("P_eps_J", "P_eps_G", "P_psi", "P_theta")
 
@@ -68,7 +68,10 @@ class HeliParams:
 
     def vector(self) -> np.ndarray:
         """Parameters in the order of ``PLANT_VECTOR`` for the compiled dynamics."""
-        return np.array([self.G, self.L_a, self.L_h, self.J_eps, self.J_psi, self.J_theta])
+        je, jp, jt = self.J_eps, self.J_psi, self.J_theta
+        return np.array(
+            [self.G / je, self.L_a / je, self.L_a / jp, self.L_h / jt, 1 / je, 1 / jp, 1 / jt]
+        )
 
     def with_mass_factor(self, factor: float, *, inertias: bool = True) -> HeliParams:
         """Masses (and, by default, the three inertias) scaled by ``factor``."""

@@ -5,7 +5,8 @@
     J_θ θ̈ = L_h · u2 + τ_θ                          (1c)
 
 State x = [ε, ψ, θ, ε̇, ψ̇, θ̇] [rad, rad/s]; input u = [u1, u2] [N]; τ are external torques
-[N m] (zero in the paper). ``p`` is ``HeliParams.vector()``: [G, L_a, L_h, J_ε, J_ψ, J_θ].
+[N m] (zero in the paper). ``p`` is ``HeliParams.vector()``:
+[G/J_ε, L_a/J_ε, L_a/J_ψ, L_h/J_θ, 1/J_ε, 1/J_ψ, 1/J_θ].
 """
 
 from __future__ import annotations
@@ -20,33 +21,69 @@ from .params import HeliParams
 
 @njit(cache=True)
 def accelerations(eps, theta, u1, u2, tau_eps, tau_psi, tau_theta, p):
-    """(ε̈, ψ̈, θ̈) of Eq. 1 [rad/s²] for the compiled loops."""
+    """(ε̈, ψ̈, θ̈) of Eq. 1 [rad/s²] for the plant vector ``p``."""
     cos_eps = math.cos(eps)
-    dd_eps = (p[0] * cos_eps + p[1] * math.cos(theta) * u1 + tau_eps) / p[3]
-    dd_psi = (p[1] * cos_eps * math.sin(theta) * u1 + tau_psi) / p[4]
-    dd_theta = (p[2] * u2 + tau_theta) / p[5]
+    dd_eps = p[0] * cos_eps + p[1] * math.cos(theta) * u1 + tau_eps * p[4]
+    dd_psi = p[2] * cos_eps * math.sin(theta) * u1 + tau_psi * p[5]
+    dd_theta = p[3] * u2 + tau_theta * p[6]
     return dd_eps, dd_psi, dd_theta
+
+
+# Taylor coefficients of cos d − 1 and sin d / d − 1 in powers of d².
+_C = (-1 / 2, 1 / 24, -1 / 720, 1 / 40320, -1 / 3628800, 1 / 479001600)
+_S = (-1 / 6, 1 / 120, -1 / 5040, 1 / 362880, -1 / 39916800, 1 / 6227020800)
+
+
+@njit(cache=True)
+def _rotate(c0, s0, angle0, d):
+    """(cos, sin) of angle0 + d from c0 = cos angle0, s0 = sin angle0.
+
+    Within one RK4 step the stage offsets d are small; there cos d and sin d come from their
+    Taylor series to order 12/13, whose truncation error (< 1e-20 for |d| <= 0.1) is far
+    below double rounding, which saves four of every five libm calls.
+    """
+    if abs(d) > 0.1:
+        return math.cos(angle0 + d), math.sin(angle0 + d)
+    d2 = d * d
+    cd = 1.0 + d2 * (_C[0] + d2 * (_C[1] + d2 * (_C[2] + d2 * (_C[3] + d2 * (_C[4] + d2 * _C[5])))))
+    sd = d * (1.0 + d2 * (_S[0] + d2 * (_S[1] + d2 * (_S[2] + d2 * (_S[3] + d2 * (_S[4] + d2 * _S[5]))))))
+    return c0 * cd - s0 * sd, s0 * cd + c0 * sd
 
 
 @njit(cache=True)
 def rk4_step(x, u1, u2, tau, p, h):
-    """Advance the state ``x`` (6,) in place by one RK4 step of ``h`` seconds, u and τ held."""
+    """Advance the state ``x`` (6,) in place by one RK4 step of ``h`` seconds, u and τ held.
+
+    With u and τ held, θ̈ is constant over the step, so only ε̈ and ψ̈ are re-evaluated; the
+    trigonometric functions at the stages come from those at the step's start (``_rotate``).
+    """
+    c_g, c_eps, c_psi = p[0], p[1] * u1, p[2] * u1
+    t_eps, t_psi = tau[0] * p[4], tau[1] * p[5]
+    ddt = p[3] * u2 + tau[2] * p[6]
     e0, s0, t0, de0, ds0, dt0 = x[0], x[1], x[2], x[3], x[4], x[5]
-    a1, b1, c1 = accelerations(e0, t0, u1, u2, tau[0], tau[1], tau[2], p)
+    ce0, se0, ct0, st0 = math.cos(e0), math.sin(e0), math.cos(t0), math.sin(t0)
     k = 0.5 * h
-    a2, b2, c2 = accelerations(e0 + k * de0, t0 + k * dt0, u1, u2, tau[0], tau[1], tau[2], p)
-    de2, ds2, dt2 = de0 + k * a1, ds0 + k * b1, dt0 + k * c1
-    a3, b3, c3 = accelerations(e0 + k * de2, t0 + k * dt2, u1, u2, tau[0], tau[1], tau[2], p)
-    de3, ds3, dt3 = de0 + k * a2, ds0 + k * b2, dt0 + k * c2
-    a4, b4, c4 = accelerations(e0 + h * de3, t0 + h * dt3, u1, u2, tau[0], tau[1], tau[2], p)
-    de4, ds4, dt4 = de0 + h * a3, ds0 + h * b3, dt0 + h * c3
+    a1 = c_g * ce0 + c_eps * ct0 + t_eps
+    b1 = c_psi * ce0 * st0 + t_psi
+    de2, ds2, dt2 = de0 + k * a1, ds0 + k * b1, dt0 + k * ddt
+    ce, _ = _rotate(ce0, se0, e0, k * de0)
+    ct, st = _rotate(ct0, st0, t0, k * dt0)
+    a2, b2 = c_g * ce + c_eps * ct + t_eps, c_psi * ce * st + t_psi
+    de3, ds3 = de0 + k * a2, ds0 + k * b2
+    ce, _ = _rotate(ce0, se0, e0, k * de2)
+    ct, st = _rotate(ct0, st0, t0, k * dt2)
+    a3, b3 = c_g * ce + c_eps * ct + t_eps, c_psi * ce * st + t_psi
+    de4, ds4, dt4 = de0 + h * a3, ds0 + h * b3, dt0 + h * ddt
+    ce, _ = _rotate(ce0, se0, e0, h * de3)
+    ct, st = _rotate(ct0, st0, t0, h * dt2)
+    a4, b4 = c_g * ce + c_eps * ct + t_eps, c_psi * ce * st + t_psi
     w = h / 6.0
     x[0] = e0 + w * (de0 + 2.0 * de2 + 2.0 * de3 + de4)
     x[1] = s0 + w * (ds0 + 2.0 * ds2 + 2.0 * ds3 + ds4)
-    x[2] = t0 + w * (dt0 + 2.0 * dt2 + 2.0 * dt3 + dt4)
+    x[2] = t0 + w * (dt0 + 4.0 * dt2 + dt4)
     x[3] = de0 + w * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
     x[4] = ds0 + w * (b1 + 2.0 * b2 + 2.0 * b3 + b4)
-    x[5] = dt0 + w * (c1 + 2.0 * c2 + 2.0 * c3 + c4)
+    x[5] = dt0 + h * ddt
 
 
 def rhs(x, u, p: HeliParams, tau=(0.0, 0.0, 0.0)) -> np.ndarray:
