@@ -87,7 +87,9 @@ class Disturbances:
         ).reshape(-1, 3)
 
         def windows(items):
-            rows = [[sample(w.start), sample(w.end), ANGLE_AXES.index(w.axis), w.value] for w in items]
+            rows = [
+                [sample(w.start), sample(w.end), ANGLE_AXES.index(w.axis), w.value] for w in items
+            ]
             return np.array(rows, float).reshape(-1, 4)
 
         return jumps, windows(self.torques), windows(self.offsets)

@@ -115,7 +115,9 @@ def _builtin_step(kind, t, cp, cs, y, r, sig):
 
 
 @njit(cache=True, parallel=True)
-def _batch(P, X0, kind, CP, CS, REFS, jumps, torques, offsets, dt, substeps, limits, n_sig, X, U, S):
+def _batch(
+    P, X0, kind, CP, CS, REFS, jumps, torques, offsets, dt, substeps, limits, n_sig, X, U, S
+):
     """Runs i = 0..N-1 in parallel; returns (status (N,), samples (N,), metrics (N, M)).
 
     REFS is (1 or N, n, 6); X, U, S are (N, n, ·) to keep the series or (0, 0, 0) to drop them.
@@ -200,6 +202,9 @@ def simulate(
     else:
         empty = np.zeros(0)
         status, k_end = _loop.py_func(_python_step(controller, dt), *args, -1, empty, empty, *tail)
+    signals = {name: SIG[:k_end, i] for i, name in enumerate(controller.signal_names)}
+    if hasattr(controller, "lyapunov"):
+        signals |= controller.lyapunov(signals, plant.regressor_params())
     message = STATUS_MESSAGES[status]
     if status:
         message += f" at t = {k_end * dt:.2f} s"
@@ -208,7 +213,7 @@ def simulate(
         x=X[:k_end],
         ref=ref[:k_end],
         u=U[:k_end],
-        signals={name: SIG[:k_end, i] for i, name in enumerate(controller.signal_names)},
+        signals=signals,
         success=status == 0,
         message=message,
         t_fail=None if status == 0 else k_end * dt,

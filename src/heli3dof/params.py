@@ -14,7 +14,15 @@ import numpy as np
 from .errors import ConfigError
 
 #: Order of the plant vector handed to the compiled dynamics.
-PLANT_VECTOR = ("G/J_eps", "L_a/J_eps", "L_a/J_psi", "L_h/J_theta", "1/J_eps", "1/J_psi", "1/J_theta")
+PLANT_VECTOR = (
+    "G/J_eps",
+    "L_a/J_eps",
+    "L_a/J_psi",
+    "L_h/J_theta",
+    "1/J_eps",
+    "1/J_psi",
+    "1/J_theta",
+)
 #: Names of the regressor parameters of Eq. 10, in the order of ``regressor_params``.
 REGRESSOR_NAMES = ("P_eps_J", "P_eps_G", "P_psi", "P_theta")
 
@@ -63,7 +71,12 @@ class HeliParams:
     def regressor_params(self) -> np.ndarray:
         """True values of the adapted parameters (Eq. 10): [J_ε/L_a, G/L_a, J_ψ/L_a, J_θ/L_h]."""
         return np.array(
-            [self.J_eps / self.L_a, self.G / self.L_a, self.J_psi / self.L_a, self.J_theta / self.L_h]
+            [
+                self.J_eps / self.L_a,
+                self.G / self.L_a,
+                self.J_psi / self.L_a,
+                self.J_theta / self.L_h,
+            ]
         )
 
     def vector(self) -> np.ndarray:

@@ -46,7 +46,9 @@ def _rotate(c0, s0, angle0, d):
         return math.cos(angle0 + d), math.sin(angle0 + d)
     d2 = d * d
     cd = 1.0 + d2 * (_C[0] + d2 * (_C[1] + d2 * (_C[2] + d2 * (_C[3] + d2 * (_C[4] + d2 * _C[5])))))
-    sd = d * (1.0 + d2 * (_S[0] + d2 * (_S[1] + d2 * (_S[2] + d2 * (_S[3] + d2 * (_S[4] + d2 * _S[5]))))))
+    sd = d * (
+        1.0 + d2 * (_S[0] + d2 * (_S[1] + d2 * (_S[2] + d2 * (_S[3] + d2 * (_S[4] + d2 * _S[5])))))
+    )
     return c0 * cd - s0 * sd, s0 * cd + c0 * sd
 
 

@@ -36,7 +36,9 @@ class Steps:
     initial: float = 0.0
 
     def __post_init__(self):
-        times = tuple(_finite(f"steps.times[{i}]", v, nonneg=True) for i, v in enumerate(self.times))
+        times = tuple(
+            _finite(f"steps.times[{i}]", v, nonneg=True) for i, v in enumerate(self.times)
+        )
         levels = tuple(_finite(f"steps.levels[{i}]", v) for i, v in enumerate(self.levels))
         if len(times) != len(levels):
             raise ConfigError(
@@ -84,7 +86,9 @@ class Sine:
     def sample(self, t: np.ndarray) -> np.ndarray:
         a, w = self.amplitude, self.frequency
         arg = w * t + self.phase
-        return np.stack([a * np.sin(arg) + self.offset, a * w * np.cos(arg), -a * w * w * np.sin(arg)])
+        return np.stack(
+            [a * np.sin(arg) + self.offset, a * w * np.cos(arg), -a * w * w * np.sin(arg)]
+        )
 
 
 Component = Steps | Sine

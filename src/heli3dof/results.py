@@ -41,7 +41,11 @@ class SimResult:
         """Tracking errors (n, 3): ε − ε*, ψ − ψ*, θ − θ*."""
         theta_star = self.signals.get("theta_star", np.zeros_like(self.t))
         return np.column_stack(
-            [self.x[:, 0] - self.ref[:, 0], self.x[:, 1] - self.ref[:, 1], self.x[:, 2] - theta_star]
+            [
+                self.x[:, 0] - self.ref[:, 0],
+                self.x[:, 1] - self.ref[:, 1],
+                self.x[:, 2] - theta_star,
+            ]
         )
 
     def metrics(self, events=(), tol: float = 0.02) -> dict[str, float]:
@@ -53,7 +57,9 @@ class SimResult:
         out = metrics_dict(values)
         e = self.errors
         for i, axis in enumerate(("eps", "psi", "theta")):
-            out[f"settling_{axis}"] = settling_time(self.t, e[:, i], events, tol) if self.t.size else np.nan
+            out[f"settling_{axis}"] = (
+                settling_time(self.t, e[:, i], events, tol) if self.t.size else np.nan
+            )
         true = self.meta.get("true_params")
         names = self.meta.get("param_names", ())
         if true is not None and all(n in self.signals for n in names) and self.t.size:

@@ -154,3 +154,21 @@ class AdaptiveController(KernelController):
         )
         cs = np.concatenate([self.p_hat0, np.zeros(5)])
         return KIND, cp, cs
+
+    def lyapunov(self, signals: dict, true_params) -> dict[str, np.ndarray]:
+        """Lyapunov functions of Theorem 1 along a run, from the recorded s and P̂.
+
+        ``V`` is printed in the paper: ½ (Σ s² + Σ P̃ᵀ Γ⁻¹ P̃), P̃ = P̂ − P.
+        ``V_weighted`` weights each s² by its inertia ratio (J_ε/L_a, J_ψ/L_a, J_θ/L_h), the
+        form whose derivative is −Σ K s² for Eq. 1 (the paper's Eq. 14 drops those factors).
+        ``true_params`` (Eq. 10 order) are needed only for this diagnostic, never for control.
+        """
+        p = np.asarray(true_params, float)
+        s = np.column_stack([signals[k] for k in ("s_eps", "s_psi", "s_theta")])
+        p_hat = np.column_stack([signals[k] for k in ("P_eps_J", "P_eps_G", "P_psi", "P_theta")])
+        estimate = 0.5 * np.sum((p_hat - p) ** 2 / np.asarray(self.gamma), axis=1)
+        weights = np.array([p[0], p[2], p[3]])
+        return {
+            "V": 0.5 * np.sum(s**2, axis=1) + estimate,
+            "V_weighted": 0.5 * np.sum(weights * s**2, axis=1) + estimate,
+        }

@@ -1,0 +1,286 @@
+"""The paper's experiments (Sec. 4) as named presets, and TOML scenario files.
+
+A scenario file may start from a preset (``base = "nominal"``) and override parts of it;
+``[plant]`` and ``[controller]`` keys override single fields, every other section replaces
+the base's section. Unknown keys, wrong types and out-of-range values are ``ConfigError``
+naming the key and what is valid.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+from . import __version__
+from .controllers import CONTROLLERS, AdaptiveController
+from .disturbances import Disturbances, InputTorque, MeasurementOffset, StateJump
+from .engine import Limits, simulate
+from .errors import ConfigError
+from .params import PLANT_PRESETS, REGRESSOR_NAMES, HeliParams, plant_from
+from .references import Reference, Sine, Steps
+from .results import SimResult
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """Everything one run needs; ``run()`` simulates it."""
+
+    name: str
+    plant: HeliParams = HeliParams()
+    controller: object = AdaptiveController()
+    reference: Reference = Reference()
+    duration: float = 20.0
+    fs: float = 100.0
+    substeps: int = 10
+    x0: tuple[float, ...] = (0.0,) * 6
+    disturbances: Disturbances = Disturbances()
+    limits: Limits = Limits()
+    description: str = ""
+    figure: str = ""
+
+    def events(self) -> list[float]:
+        """Times after which errors are expected to settle: reference steps and state jumps."""
+        return sorted({*self.reference.step_times(), *(j.time for j in self.disturbances.jumps)})
+
+    def run(self, *, python: bool = False) -> SimResult:
+        meta = {
+            "scenario": self.name,
+            "controller": self.controller.name,
+            "controller_config": dataclasses.asdict(self.controller),
+            "plant": dataclasses.asdict(self.plant),
+            "true_params": self.plant.regressor_params().tolist(),
+            "param_names": list(REGRESSOR_NAMES),
+            "duration": self.duration,
+            "fs": self.fs,
+            "substeps": self.substeps,
+            "x0": list(self.x0),
+            "heli3dof": __version__,
+        }
+        return simulate(
+            self.plant, self.controller, self.reference, duration=self.duration, fs=self.fs,
+            substeps=self.substeps, x0=self.x0, disturbances=self.disturbances,
+            limits=self.limits, python=python, meta=meta,
+        )  # fmt: skip
+
+
+# Fig. 3 (our choice, see DESIGN.md §3): steps through ω_n²/(s+ω_n)², ω_n = 2 rad/s.
+PAPER_REFERENCE = Reference(
+    eps=(Steps(times=(2.5, 8.5, 16.0), levels=(0.2, -0.1, 0.0)),),
+    psi=(Steps(times=(1.0, 7.0, 13.0), levels=(0.5, -0.3, 0.0)),),
+)
+# Sec. 4.2.6: 0.33 rad/s on yaw and 0.5 rad/s on roll; amplitudes ours.
+SINE_REFERENCE = Reference(
+    eps=(Sine(amplitude=0.2, frequency=0.5),), psi=(Sine(amplitude=0.5, frequency=0.33),)
+)
+# Sec. 4.2.2: "a step disturbance of 1 rad ... to the yaw, pitch, and roll axes at 4, 9, 14 s".
+PAPER_JUMPS = Disturbances(
+    jumps=(StateJump(4.0, "psi", 1.0), StateJump(9.0, "theta", 1.0), StateJump(14.0, "eps", 1.0))
+)
+
+PRESETS: dict[str, Scenario] = {
+    s.name: s
+    for s in (
+        Scenario("nominal", reference=PAPER_REFERENCE, figure="Figs. 4-5",
+                 description="Nominal plant, P̂(0) = 0, step references (Sec. 4.2.1)"),
+        Scenario("disturbances", reference=PAPER_REFERENCE, disturbances=PAPER_JUMPS,
+                 figure="Fig. 6",
+                 description="1 rad state jumps: yaw 4 s, pitch 9 s, roll 14 s (Sec. 4.2.2)"),
+        Scenario("mass-x2", plant=HeliParams().with_mass_factor(2.0), reference=PAPER_REFERENCE,
+                 figure="Fig. 7a,c", description="Masses and inertias doubled (Sec. 4.2.3)"),
+        Scenario("mass-half", plant=HeliParams().with_mass_factor(0.5), reference=PAPER_REFERENCE,
+                 figure="Fig. 7b,d", description="Masses and inertias halved (Sec. 4.2.3)"),
+        Scenario("initial-conditions", reference=PAPER_REFERENCE, duration=3.0,
+                 x0=(0.25, 0.25, 0.25, 0.0, 0.0, 0.0), figure="Fig. 8",
+                 description="ε = ψ = θ = 0.25 rad at t = 0, shown over 3 s (Sec. 4.2.4)"),
+        Scenario("sine", reference=SINE_REFERENCE, duration=40.0, figure="Fig. 10",
+                 description="Sines of 0.33 rad/s on yaw and 0.5 rad/s on roll (Sec. 4.2.6)"),
+    )
+}  # fmt: skip
+
+
+def preset(name: str) -> Scenario:
+    if name not in PRESETS:
+        raise ConfigError(f"unknown scenario preset {name!r}; valid: {sorted(PRESETS)}")
+    return PRESETS[name]
+
+
+# ---------------------------------------------------------------- TOML scenario files
+
+
+def _keys(table: dict, where: str, allowed: set[str], required: set[str] = frozenset()) -> None:
+    if not isinstance(table, dict):
+        raise ConfigError(f"{where} must be a table, got {table!r}")
+    unknown = sorted(set(table) - allowed)
+    if unknown:
+        raise ConfigError(f"unknown key(s) {unknown} in {where}; valid: {sorted(allowed)}")
+    missing = sorted(required - set(table))
+    if missing:
+        raise ConfigError(f"missing key(s) {missing} in {where}")
+
+
+def _number(value, where: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise ConfigError(f"{where} must be a number, got {value!r}")
+    return float(value)
+
+
+def _numbers(value, where: str, length: int | None = None) -> tuple[float, ...]:
+    if not isinstance(value, list):
+        raise ConfigError(f"{where} must be an array of numbers, got {value!r}")
+    if length is not None and len(value) != length:
+        raise ConfigError(f"{where} needs {length} numbers, got {len(value)}")
+    return tuple(_number(v, f"{where}[{i}]") for i, v in enumerate(value))
+
+
+def _build(cls: Callable, table: dict, where: str, *, convert: dict | None = None):
+    """Instantiate a dataclass from a table, naming ``where`` in every error."""
+    names = {f.name for f in dataclasses.fields(cls) if f.init}
+    _keys(table, where, names)
+    kwargs = {}
+    for key, value in table.items():
+        if convert and key in convert:
+            kwargs[key] = convert[key](value, f"{where}.{key}")
+        elif isinstance(value, list):
+            kwargs[key] = _numbers(value, f"{where}.{key}")
+        elif isinstance(value, str):
+            kwargs[key] = value
+        else:
+            kwargs[key] = _number(value, f"{where}.{key}")
+    try:
+        return cls(**kwargs)
+    except ConfigError as exc:
+        raise ConfigError(f"{where}: {exc}") from None
+
+
+def _plant(table: dict, base: HeliParams) -> HeliParams:
+    fields = {f.name for f in dataclasses.fields(HeliParams)}
+    _keys(table, "[plant]", fields | {"preset", "mass_factor"})
+    table = dict(table)
+    plant = base
+    if "preset" in table:
+        name = table.pop("preset")
+        if name not in PLANT_PRESETS:
+            raise ConfigError(f"[plant].preset {name!r} is unknown; valid: {sorted(PLANT_PRESETS)}")
+        plant = plant_from(name)
+    factor = table.pop("mass_factor", None)
+    overrides = {k: _number(v, f"[plant].{k}") for k, v in table.items()}
+    try:
+        plant = dataclasses.replace(plant, **overrides)
+        return (
+            plant
+            if factor is None
+            else plant.with_mass_factor(_number(factor, "[plant].mass_factor"))
+        )
+    except ConfigError as exc:
+        raise ConfigError(f"[plant]: {exc}") from None
+
+
+def _controller(table: dict, base):
+    _keys(table, "[controller]", set(table))
+    table = dict(table)
+    name = table.pop("name", base.name)
+    if name not in CONTROLLERS:
+        raise ConfigError(f"[controller].name {name!r} is unknown; valid: {sorted(CONTROLLERS)}")
+    cls = CONTROLLERS[name]
+    start = dataclasses.asdict(base) if isinstance(base, cls) else {}
+    start = {
+        k: v for k, v in start.items() if k in {f.name for f in dataclasses.fields(cls) if f.init}
+    }
+    built = _build(cls, table, "[controller]")
+    return dataclasses.replace(cls(**start), **{k: getattr(built, k) for k in table})
+
+
+def _reference(table: dict) -> Reference:
+    _keys(table, "[reference]", {"eps", "psi"})
+    axes = {}
+    for axis, spec in table.items():
+        where = f"[reference.{axis}]"
+        _keys(spec, where, {"steps", "sine"})
+        parts = []
+        if "steps" in spec:
+            parts.append(_build(Steps, spec["steps"], f"{where}.steps"))
+        sines = spec.get("sine", [])
+        for i, s in enumerate(sines if isinstance(sines, list) else [sines]):
+            parts.append(_build(Sine, s, f"{where}.sine[{i}]"))
+        axes[axis] = tuple(parts)
+    return Reference(**axes)
+
+
+def _disturbances(table: dict) -> Disturbances:
+    kinds = {"jumps": StateJump, "torques": InputTorque, "offsets": MeasurementOffset}
+    _keys(table, "[disturbances]", set(kinds))
+    out = {}
+    for key, items in table.items():
+        if not isinstance(items, list):
+            raise ConfigError(
+                f"[disturbances].{key} must be an array of tables ([[disturbances.{key}]])"
+            )
+        out[key] = tuple(
+            _build(kinds[key], d, f"[[disturbances.{key}]] #{i + 1}") for i, d in enumerate(items)
+        )
+    return Disturbances(**out)
+
+
+TOP_KEYS = {
+    "name", "description", "base", "duration", "fs", "substeps", "x0",
+    "plant", "controller", "reference", "disturbances", "limits",
+}  # fmt: skip
+
+
+def from_dict(data: dict, *, default_name: str = "custom") -> Scenario:
+    """A scenario from a parsed TOML document (see the module docstring)."""
+    _keys(data, "the scenario file", TOP_KEYS)
+    base = preset(data["base"]) if "base" in data else Scenario(default_name)
+    changes: dict = {"name": data.get("name", default_name if "base" not in data else base.name)}
+    if "description" in data:
+        changes["description"] = str(data["description"])
+    for key in ("duration", "fs"):
+        if key in data:
+            value = _number(data[key], key)
+            if not (value > 0 and math.isfinite(value)):
+                raise ConfigError(f"{key} must be > 0, got {value!r}")
+            changes[key] = value
+    if "substeps" in data:
+        if (
+            isinstance(data["substeps"], bool)
+            or not isinstance(data["substeps"], int)
+            or data["substeps"] < 1
+        ):
+            raise ConfigError(f"substeps must be an integer >= 1, got {data['substeps']!r}")
+        changes["substeps"] = data["substeps"]
+    if "x0" in data:
+        changes["x0"] = _numbers(data["x0"], "x0", 6)
+    if "plant" in data:
+        changes["plant"] = _plant(data["plant"], base.plant)
+    if "controller" in data:
+        changes["controller"] = _controller(data["controller"], base.controller)
+    if "reference" in data:
+        changes["reference"] = _reference(data["reference"])
+    if "disturbances" in data:
+        changes["disturbances"] = _disturbances(data["disturbances"])
+    if "limits" in data:
+        changes["limits"] = _build(Limits, data["limits"], "[limits]")
+    return dataclasses.replace(base, **changes)
+
+
+def load(path) -> Scenario:
+    """A scenario from a TOML file; syntax errors become ``ConfigError`` with the file name."""
+    path = Path(path)
+    try:
+        data = tomllib.loads(path.read_text())
+    except FileNotFoundError:
+        raise ConfigError(f"scenario file {str(path)!r} does not exist") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{path}: invalid TOML: {exc}") from None
+    return from_dict(data, default_name=path.stem)
+
+
+def resolve(name_or_path: str) -> Scenario:
+    """A preset by name, or a scenario file by path (``*.toml``)."""
+    if name_or_path.endswith(".toml") or Path(name_or_path).is_file():
+        return load(name_or_path)
+    return preset(name_or_path)
