@@ -1,0 +1,101 @@
+"""The ``heli3dof`` command: list presets, run one scenario, reproduce the paper."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from .errors import Heli3dofError
+from .results import _jsonable
+
+
+def _list(args) -> int:
+    from .scenarios import PRESETS
+
+    width = max(map(len, PRESETS))
+    for name, s in PRESETS.items():
+        print(f"{name:<{width}}  {s.figure:<10}  {s.description}")
+    return 0
+
+
+def _run(args) -> int:
+    from .scenarios import resolve
+
+    scenario = resolve(args.scenario)
+    result = scenario.run()
+    events = scenario.events()
+    m = result.metrics(events)
+    summary = {
+        "scenario": scenario.name,
+        "controller": scenario.controller.name,
+        "success": result.success,
+        "message": result.message,
+        "t_fail": result.t_fail,
+        "sigma_e": m["sigma_e"],
+        "sigma_c": m["sigma_c"],
+        "sigma_e_axes": {a: m[f"sigma_e_{a}"] for a in ("eps", "psi", "theta")},
+        "sigma_c_parts": {a: m[f"sigma_c_{a}"] for a in ("v1", "v2", "u2")},
+        "metrics": m,
+    }
+    if args.out:
+        out = Path(args.out)
+        summary["files"] = [
+            str(result.to_csv(out / f"{scenario.name}.csv")),
+            str(result.to_json(out / f"{scenario.name}.json", events)),
+        ]
+    if args.json:
+        print(json.dumps(_jsonable(summary)))
+    else:
+        state = "ok" if result.success else "LOST CONTROL"
+        print(f"{scenario.name} [{scenario.controller.name}] {state}: {result.message}")
+        print(f"  sigma_e = {m['sigma_e']:.4g}   sigma_c = {m['sigma_c']:.4g}")
+        for f in summary.get("files", []):
+            print(f"  wrote {f}")
+    return 0
+
+
+def _reproduce(args) -> int:
+    from .report import reproduce
+
+    path = reproduce(Path(args.out), progress=lambda msg: print(msg, flush=True))
+    print(f"report: {path}")
+    return 0
+
+
+def parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="heli3dof",
+        description="Simulate the 3-DOF helicopter under the paper's adaptive controller.",
+    )
+    sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    sub.add_parser("list", help="list the scenario presets").set_defaults(func=_list)
+    run = sub.add_parser("run", help="run one preset or scenario file")
+    run.add_argument("scenario", metavar="PRESET_OR_FILE.toml")
+    run.add_argument("--out", metavar="DIR", help="write the time series (CSV) and summary (JSON)")
+    run.add_argument("--json", action="store_true", help="print one JSON object")
+    run.set_defaults(func=_run)
+    rep = sub.add_parser("reproduce", help="run every experiment of Sec. 4 and write the report")
+    rep.add_argument("--out", metavar="DIR", default="results", help="output folder (results/)")
+    rep.set_defaults(func=_reproduce)
+    return p
+
+
+def main(argv=None) -> int:
+    args = parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except Heli3dofError as exc:
+        print(f"heli3dof: error: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:
+        print(
+            f"heli3dof: error: {exc.strerror or exc}: {exc.filename or ''}".rstrip(": "),
+            file=sys.stderr,
+        )
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

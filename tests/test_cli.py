@@ -1,0 +1,89 @@
+"""The ``heli3dof`` command: output contracts and one-line errors without tracebacks."""
+
+import json
+import subprocess
+import sys
+
+import pandas as pd
+import pytest
+
+from heli3dof.cli import main
+
+
+def run_cli(*args):
+    return subprocess.run(
+        [sys.executable, "-m", "heli3dof.cli", *args], capture_output=True, text=True, timeout=300
+    )
+
+
+def test_list_names_every_preset(capsys):
+    from heli3dof.scenarios import PRESETS
+
+    assert main(["list"]) == 0
+    out = capsys.readouterr().out
+    for name in PRESETS:
+        assert name in out
+
+
+def test_run_json_has_the_promised_keys(capsys, tmp_path):
+    assert main(["run", "initial-conditions", "--json", "--out", str(tmp_path)]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    for key in ("scenario", "controller", "success", "message", "sigma_e", "sigma_c"):
+        assert key in summary
+    assert summary["scenario"] == "initial-conditions"
+    assert summary["controller"] == "adaptive"
+    parts = summary["sigma_e_axes"]
+    assert set(parts) == {"eps", "psi", "theta"}
+    assert summary["sigma_e"] == pytest.approx(sum(parts.values()))
+    table = pd.read_csv(tmp_path / "initial-conditions.csv")
+    assert len(table) == 301  # 3 s at 100 Hz, both ends included
+    assert table["t"].iloc[-1] == pytest.approx(3.0)
+    assert json.loads((tmp_path / "initial-conditions.json").read_text())["success"] is True
+
+
+def test_run_scenario_file(tmp_path, capsys):
+    spec = tmp_path / "short.toml"
+    spec.write_text(
+        'base = "nominal"\nname = "short"\nduration = 1.0\n[plant]\nmass_factor = 2.0\n'
+    )
+    assert main(["run", str(spec), "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["scenario"] == "short"
+    assert summary["metrics"]["sigma_e"] == summary["sigma_e"]
+
+
+def test_lost_control_is_reported_not_crashed(capsys):
+    assert main(["run", "disturbances", "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["success"] is False
+    assert "at t =" in summary["message"]
+    assert summary["t_fail"] > 0
+
+
+@pytest.mark.parametrize(
+    ("args", "needle"),
+    [
+        (["run", "no-such-preset"], "unknown scenario preset 'no-such-preset'"),
+        (["run", "missing.toml"], "does not exist"),
+    ],
+)
+def test_user_errors_are_one_line_without_traceback(args, needle):
+    proc = run_cli(*args)
+    assert proc.returncode == 2
+    assert needle in proc.stderr
+    assert "Traceback" not in proc.stderr
+    assert len(proc.stderr.strip().splitlines()) == 1
+
+
+def test_bad_key_in_file_names_the_key(tmp_path):
+    spec = tmp_path / "bad.toml"
+    spec.write_text('base = "nominal"\n[controller]\nK_eps = 3.0\n')
+    proc = run_cli("run", str(spec))
+    assert proc.returncode == 2
+    assert "K_eps" in proc.stderr and "Traceback" not in proc.stderr
+
+
+def test_help_on_every_command():
+    for args in (["--help"], ["list", "--help"], ["run", "--help"], ["reproduce", "--help"]):
+        proc = run_cli(*args)
+        assert proc.returncode == 0 and "usage: heli3dof" in proc.stdout
