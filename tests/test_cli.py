@@ -87,3 +87,16 @@ def test_help_on_every_command():
     for args in (["--help"], ["list", "--help"], ["run", "--help"], ["reproduce", "--help"]):
         proc = run_cli(*args)
         assert proc.returncode == 0 and "usage: heli3dof" in proc.stdout
+
+
+def test_example_scenario_file_uses_every_section(capsys):
+    from pathlib import Path
+
+    from heli3dof.scenarios import load
+
+    path = Path(__file__).parents[1] / "examples" / "scenario.toml"
+    s = load(path)
+    assert s.name == "example-torque" and s.plant.M_h == 1.6
+    assert len(s.disturbances.torques) == len(s.disturbances.offsets) == 1
+    assert main(["run", str(path), "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["scenario"] == "example-torque"
