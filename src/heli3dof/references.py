@@ -113,6 +113,7 @@ class Reference:
                 out[:, 4 + axis] += accel
         return out
 
-    def step_times(self) -> list[float]:
-        """Times of all level changes (used for settling metrics)."""
-        return sorted({t for c in (*self.eps, *self.psi) if isinstance(c, Steps) for t in c.times})
+    def step_times(self, axis: str | None = None) -> list[float]:
+        """Times of the level changes of ``axis`` ("eps" or "psi"; both if None)."""
+        components = (*self.eps, *self.psi) if axis is None else getattr(self, axis)
+        return sorted({t for c in components if isinstance(c, Steps) for t in c.times})

@@ -50,15 +50,17 @@ class SimResult:
 
     def metrics(self, events=(), tol: float = 0.02) -> dict[str, float]:
         """σ_e, σ_c (Eq. 15) and their parts, max |e|, RMS, saturation fraction, settling
-        times to ``tol`` [rad] after ``events`` [s], and the final estimate errors."""
+        times to ``tol`` [rad] after ``events`` [s] (a list, or a dict per axis), and the final
+        relative errors of the estimates."""
         sig = np.column_stack([self.signals[k] for k in ("v1", "v2", "theta_star", "saturated")])
         values = np.empty(N_METRICS)
         tracking_metrics(self.dt, self.x, self.u, sig, self.ref, self.t.size, values)
         out = metrics_dict(values)
         e = self.errors
         for i, axis in enumerate(("eps", "psi", "theta")):
+            times = events.get(axis, ()) if isinstance(events, dict) else events
             out[f"settling_{axis}"] = (
-                settling_time(self.t, e[:, i], events, tol) if self.t.size else np.nan
+                settling_time(self.t, e[:, i], times, tol) if self.t.size else np.nan
             )
         true = self.meta.get("true_params")
         names = self.meta.get("param_names", ())

@@ -42,9 +42,15 @@ class Scenario:
     description: str = ""
     figure: str = ""
 
-    def events(self) -> list[float]:
-        """Times after which errors are expected to settle: reference steps and state jumps."""
-        return sorted({*self.reference.step_times(), *(j.time for j in self.disturbances.jumps)})
+    def events(self) -> dict[str, list[float]]:
+        """Per axis, the times after which its error should settle: state jumps, the axis's
+        own reference steps (roll, yaw) or all reference steps (pitch, whose θ* both drive)."""
+        jumps = [j.time for j in self.disturbances.jumps]
+        axis_steps = {"eps": "eps", "psi": "psi", "theta": None}
+        return {
+            axis: sorted({*self.reference.step_times(ref_axis), *jumps})
+            for axis, ref_axis in axis_steps.items()
+        }
 
     def run(self, *, python: bool = False) -> SimResult:
         meta = {
