@@ -1,8 +1,9 @@
 """Sampled-data simulation: controller at fs with zero-order hold, plant by RK4 substeps.
 
-One loop (``_loop``) serves every path: compiled with numba for the built-in controllers,
-mapped over runs in parallel (``prange``) for batches, and run as plain Python for user
-controllers or with ``NUMBA_DISABLE_JIT=1`` (bit-identical to the compiled path).
+One compiled loop (``_loop``) serves single runs of the built-in controllers and is mapped
+over runs in parallel (``prange``) for batches; with ``NUMBA_DISABLE_JIT=1`` it runs as
+plain Python, bit-identical. Controllers written in plain Python run in ``_python_loop``,
+which is made of the same compiled pieces.
 
 At each sample k (t = k/fs): pending state jumps are applied; the run stops if the state left
 its bounds; the controller reads the measured state (true state plus offsets); the state,
@@ -75,43 +76,73 @@ def _state_status(x, limits):
 
 
 @njit(cache=True)
-def _loop(step, p, x0, kind, cp, cs, ref, jumps, torques, offsets, dt, substeps, limits, X, U, SIG):
-    """Run one closed loop; fills X (n, 6), U (n, 2), SIG (n, m); returns (status, samples)."""
+def _apply_jumps(x, k, jumps):
+    for j in range(jumps.shape[0]):
+        if jumps[j, 0] == k:
+            x[int(jumps[j, 1])] += jumps[j, 2]
+
+
+@njit(cache=True)
+def _measure(x, k, offsets, y):
+    y[:] = x
+    for j in range(offsets.shape[0]):
+        if offsets[j, 0] <= k < offsets[j, 1]:
+            y[int(offsets[j, 2])] += offsets[j, 3]
+
+
+@njit(cache=True)
+def _advance(x, k, u1, u2, torques, p, h, substeps, tau):
+    """Integrate the plant over sample k with u and the active torques held."""
+    tau[:] = 0.0
+    for j in range(torques.shape[0]):
+        if torques[j, 0] <= k < torques[j, 1]:
+            tau[int(torques[j, 2])] += torques[j, 3]
+    for _ in range(substeps):
+        rk4_step(x, u1, u2, tau, p, h)
+
+
+@njit(cache=True)
+def _loop(p, x0, kind, cp, cs, ref, jumps, torques, offsets, dt, substeps, limits, X, U, SIG):
+    """Run one closed loop of a built-in controller; fills X (n, 6), U (n, 2), SIG (n, m)
+    and returns (status, samples recorded)."""
     n = ref.shape[0]
-    x = x0.copy()
-    y = np.empty(6)
-    tau = np.zeros(3)
-    h = dt / substeps
+    x, y, tau = x0.copy(), np.empty(6), np.zeros(3)
     for k in range(n):
-        for j in range(jumps.shape[0]):
-            if jumps[j, 0] == k:
-                x[int(jumps[j, 1])] += jumps[j, 2]
+        _apply_jumps(x, k, jumps)
         status = _state_status(x, limits)
         if status != 0:
             return status, k
-        y[:] = x
-        for j in range(offsets.shape[0]):
-            if offsets[j, 0] <= k < offsets[j, 1]:
-                y[int(offsets[j, 2])] += offsets[j, 3]
-        u1, u2 = step(kind, k * dt, cp, cs, y, ref[k], SIG[k])
+        _measure(x, k, offsets, y)
+        u1, u2 = controller_step(kind, cp, cs, y, ref[k], SIG[k])
         if not (math.isfinite(u1) and math.isfinite(u2)):
             return 5, k
         X[k] = x
         U[k, 0], U[k, 1] = u1, u2
-        if k == n - 1:
-            break
-        tau[:] = 0.0
-        for j in range(torques.shape[0]):
-            if torques[j, 0] <= k < torques[j, 1]:
-                tau[int(torques[j, 2])] += torques[j, 3]
-        for _ in range(substeps):
-            rk4_step(x, u1, u2, tau, p, h)
+        if k < n - 1:
+            _advance(x, k, u1, u2, torques, p, dt / substeps, substeps, tau)
     return 0, n
 
 
-@njit(cache=True)
-def _builtin_step(kind, t, cp, cs, y, r, sig):
-    return controller_step(kind, cp, cs, y, r, sig)
+def _python_loop(controller, p, x0, ref, jumps, torques, offsets, dt, substeps, limits, X, U, SIG):
+    """``_loop`` for any controller following the plain-Python protocol (same pieces)."""
+    n = ref.shape[0]
+    x, y, tau = x0.copy(), np.empty(6), np.zeros(3)
+    state = controller.init(dt)
+    for k in range(n):
+        _apply_jumps(x, k, jumps)
+        status = _state_status(x, limits)
+        if status != 0:
+            return status, k
+        _measure(x, k, offsets, y)
+        u, state, SIG[k] = controller.step(k * dt, y.copy(), ref[k].copy(), state)
+        u1, u2 = float(u[0]), float(u[1])
+        if not (math.isfinite(u1) and math.isfinite(u2)):
+            return 5, k
+        X[k] = x
+        U[k, 0], U[k, 1] = u1, u2
+        if k < n - 1:
+            _advance(x, k, u1, u2, torques, p, dt / substeps, substeps, tau)
+    return 0, n
 
 
 @njit(cache=True, parallel=True)
@@ -135,7 +166,7 @@ def _batch(
         ss = S[i] if keep else np.zeros((n, n_sig))
         cs = CS[i].copy()
         status[i], samples[i] = _loop(
-            _builtin_step, P[i], X0[i], kind, CP[i], cs, ref,
+            P[i], X0[i], kind, CP[i], cs, ref,
             jumps, torques, offsets, dt, substeps, limits, xs, us, ss,
         )  # fmt: skip
         tracking_metrics(dt, xs, us, ss, ref, samples[i], metrics[i])
@@ -150,19 +181,6 @@ def _check_timing(duration: float, fs: float, substeps: int) -> int:
     if isinstance(substeps, bool) or not isinstance(substeps, int) or substeps < 1:
         raise ConfigError(f"substeps must be an integer >= 1, got {substeps!r}")
     return int(round(duration * fs)) + 1
-
-
-def _python_step(controller, dt):
-    """Adapter from the engine's step signature to the plain-Python controller protocol."""
-    state = controller.init(dt)
-
-    def step(kind, t, cp, cs, y, r, sig):
-        nonlocal state
-        u, state, signals = controller.step(t, y.copy(), r.copy(), state)
-        sig[:] = signals
-        return float(u[0]), float(u[1])
-
-    return step
 
 
 def simulate(
@@ -198,10 +216,9 @@ def simulate(
     tail = (ref, jumps, torques, offsets, dt, substeps, limits.vector(), X, U, SIG)
     if hasattr(controller, "kernel") and not python:
         kind, cp, cs = controller.kernel(dt)
-        status, k_end = _loop(_builtin_step, *args, kind, cp, cs.copy(), *tail)
+        status, k_end = _loop(*args, kind, cp, cs.copy(), *tail)
     else:
-        empty = np.zeros(0)
-        status, k_end = _loop.py_func(_python_step(controller, dt), *args, -1, empty, empty, *tail)
+        status, k_end = _python_loop(controller, *args, *tail)
     signals = {name: SIG[:k_end, i] for i, name in enumerate(controller.signal_names)}
     if hasattr(controller, "lyapunov"):
         signals |= controller.lyapunov(signals, plant.regressor_params())

@@ -108,6 +108,10 @@ def _jsonable(obj):
     return obj
 
 
+_UMASK = os.umask(0)
+os.umask(_UMASK)
+
+
 class _atomic:
     """Write a text file through a temporary file in the same folder, then rename."""
 
@@ -117,6 +121,7 @@ class _atomic:
     def __enter__(self):
         self.path.parent.mkdir(parents=True, exist_ok=True)
         fd, self.tmp = tempfile.mkstemp(dir=self.path.parent, prefix=f".{self.path.name}.")
+        os.chmod(self.tmp, 0o666 & ~_UMASK)  # mkstemp makes 0600; give the usual mode
         self.fh = os.fdopen(fd, "w")
         return self.fh
 
