@@ -1,0 +1,1105 @@
+"""The reproduction report: ``heli3dof reproduce --out DIR``.
+
+``reproduce`` runs every preset of ``scenarios.PRESETS`` once and writes into ``out_dir``,
+each file atomically: per run ``<name>.csv`` and ``<name>.json``; the figures
+(``fig3_reference.png`` ... ``lyapunov_nominal.png``); ``metrics.csv`` and ``metrics.md``
+(one row per experiment); and ``report.md``.
+
+Data flows one way: scenarios -> runs -> ``measure`` (numbers) -> ``judge_*`` (verdicts) ->
+text. The verdicts are decided by code from the measured numbers against the thresholds
+below, which the report prints; nothing is tuned or re-run to make a claim hold. The report
+contains no dates, timings or paths, so two reports of the same code are identical.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from functools import partial
+from pathlib import Path
+from typing import NamedTuple
+
+import numpy as np
+
+from . import __version__, plots
+from .results import SimResult, atomic_write
+
+# ----------------------------------------------------------------------------- thresholds
+
+#: Settling band for every tracking error [rad].
+TOL = 0.02
+#: "Final" error: the largest |e| over the last FINAL_WINDOW seconds of a run [s].
+FINAL_WINDOW = 1.0
+#: Final relative error of every estimate below this: "holds"; below the caveat level:
+#: "holds with a caveat"; otherwise "does not hold".
+ESTIMATE_HOLDS = 0.10
+ESTIMATE_CAVEAT = 0.50
+#: Overshoot after a state jump (opposite-sign excursion of the jumped axis's error, as a
+#: fraction of the jump) that counts as "significant".
+OVERSHOOT = 0.20
+#: Horizon of the initial-condition claim [s] and the start window in which its control
+#: signals must saturate [s].
+IC_HORIZON = 3.0
+IC_SATURATION_WINDOW = 0.2
+#: High-precision tracking of the sines: the start-up transient ignored [s], and the bounds on
+#: max |e| after it for "holds" and "holds with a caveat" [rad].
+PRECISION_SKIP = 5.0
+PRECISION_HOLDS = 0.02
+PRECISION_CAVEAT = 0.05
+#: Table 2 values are matched "with a caveat" when within this factor (never plainly, since
+#: the paper's run length and reference amplitudes are unknown).
+TABLE2_FACTOR = 2.0
+#: Table 2, proposed method.
+PAPER_TABLE2 = {"sigma_e": 0.05, "sigma_c": 1.4e4}
+#: A per-sample change of V counts as an increase above this fraction of max(1, |V|).
+LYAPUNOV_REL = 1e-12
+#: |e_θ| below this counts as "θ = θ*" for the Lyapunov diagnostics [rad].
+THETA_MATCH = 0.01
+
+HOLDS, CAVEAT, FAILS = "holds", "holds with a caveat", "does not hold"
+_RANK = {HOLDS: 0, CAVEAT: 1, FAILS: 2}
+
+AXES = ("eps", "psi", "theta")
+GREEK = {"eps": "ε", "psi": "ψ", "theta": "θ"}
+ESTIMATE_LABELS = {
+    "P_eps_J": "P̂_ε,1 = J_ε/L_a",
+    "P_eps_G": "P̂_ε,2 = G/L_a",
+    "P_psi": "P̂_ψ = J_ψ/L_a",
+    "P_theta": "P̂_θ = J_θ/L_h",
+}
+COMMAND = "heli3dof reproduce --out DIR"
+
+#: Figure files of the presets drawn like the paper's response figures.
+RESPONSE_FIGURES = {
+    "nominal": ("fig4_nominal.png", "Fig. 4"),
+    "disturbances": ("fig6_disturbances.png", "Fig. 6"),
+    "initial-conditions": ("fig8_initial_conditions.png", "Fig. 8"),
+    "sine": ("fig10_sine.png", "Fig. 10"),
+}
+
+
+# ----------------------------------------------------------------------------- measuring
+
+
+@dataclass(frozen=True)
+class Run:
+    """One preset's scenario, its result and the numbers measured on it."""
+
+    scenario: object
+    result: SimResult
+    measured: dict
+
+
+def _max(values) -> float:
+    values = np.asarray(values, float)
+    return float(np.max(values)) if values.size else math.nan
+
+
+def _axis_events(events, axis: str) -> list[float]:
+    return list(events.get(axis, ()) if isinstance(events, dict) else events)
+
+
+def _overshoot(scenario, result: SimResult, events) -> float:
+    """Largest opposite-sign excursion of a jumped angle's error after its jump, relative to
+    the jump, until that axis's next event (NaN if no angle jump happened within the run)."""
+    t, e = result.t, result.errors
+    worst = math.nan
+    for jump in getattr(scenario.disturbances, "jumps", ()):
+        if jump.axis not in AXES or not t.size or jump.time > t[-1] or jump.value == 0:
+            continue
+        i = AXES.index(jump.axis)
+        later = [v for v in _axis_events(events, jump.axis) if v > jump.time]
+        stop = min(later) if later else math.inf
+        inside = (t >= jump.time - 1e-9) & (t < stop)
+        if not inside.any():
+            continue
+        excursion = max(0.0, _max(-math.copysign(1.0, jump.value) * e[inside, i]))
+        worst = excursion / abs(jump.value) if math.isnan(worst) else max(worst, excursion)
+    return worst
+
+
+def measure(scenario, result: SimResult) -> dict:
+    """Every number the verdicts and tables use, from one run (a flat dict)."""
+    events = scenario.events()
+    m: dict = {
+        "experiment": scenario.name,
+        "figure": getattr(scenario, "figure", ""),
+        "success": bool(result.success),
+        "message": result.message,
+        "t_fail": result.t_fail,
+        "duration": float(scenario.duration),
+    }
+    m.update(result.metrics(events, tol=TOL))
+    t, e, n = result.t, result.errors, result.t.size
+    final = t >= t[-1] - FINAL_WINDOW - 1e-9 if n else np.zeros(0, bool)
+    late = t >= PRECISION_SKIP - 1e-9 if n else np.zeros(0, bool)
+    for i, axis in enumerate(AXES):
+        m[f"final_abs_e_{axis}"] = _max(np.abs(e[final, i]))
+        m[f"late_max_abs_e_{axis}"] = _max(np.abs(e[late, i]))
+    m["final_abs_e"] = _max([m[f"final_abs_e_{a}"] for a in AXES])
+    m["late_max_abs_e"] = _max([m[f"late_max_abs_e_{a}"] for a in AXES])
+    m["settling"] = _max([m.get(f"settling_{a}", math.nan) for a in AXES])
+    rel = {k[: -len("_rel_error")]: v for k, v in m.items() if k.endswith("_rel_error")}
+    m["max_estimate_error"] = _max(list(rel.values()))
+    sat = result.signals.get("saturated", np.zeros(n))
+    start = t < IC_SATURATION_WINDOW if n else np.zeros(0, bool)
+    m["saturation_start"] = float(np.mean(sat[start])) if start.any() else math.nan
+    m["saturation_final"] = float(np.mean(sat[final])) if final.any() else math.nan
+    m["overshoot"] = _overshoot(scenario, result, events)
+    v1 = result.signals.get("v1", np.zeros(n))
+    signs = np.sign(v1[v1 != 0])
+    m["v1_sign_changes"] = int(np.count_nonzero(np.diff(signs))) if signs.size else 0
+    m["max_abs_ddtheta_cmd"] = _max(np.abs(result.signals.get("ddtheta_cmd", np.zeros(0))))
+    m["min_u1"] = float(np.min(result.u[:, 0])) if n else math.nan
+    m["max_abs_u1"] = _max(np.abs(result.u[:, 0]))
+    m.update(lyapunov_stats(result))
+    return m
+
+
+def lyapunov_stats(result: SimResult) -> dict:
+    """Per-sample changes of V_weighted (and V) split by saturation and by θ ≈ θ*.
+
+    The step from sample k to k + 1 is driven by the inputs held from sample k, so it is
+    classified by the saturation flag and |e_θ| at sample k.
+    """
+    s = result.signals
+    if "V_weighted" not in s or result.t.size < 2:
+        return {}
+    sat = s.get("saturated", np.zeros(result.t.size))[:-1] > 0.5
+    match = np.abs(result.errors[:-1, 2]) < THETA_MATCH
+    out = {}
+    for key, name in (("V_weighted", "lyap_w"), ("V", "lyap")):
+        v = s[key]
+        dv = np.diff(v)
+        up = dv > LYAPUNOV_REL * np.maximum(1.0, np.abs(v[:-1]))
+        out[f"{name}_steps"] = int(dv.size)
+        out[f"{name}_decrease_fraction"] = float(np.mean(dv < 0))
+        out[f"{name}_increase_fraction"] = float(np.mean(up))
+        out[f"{name}_sat_steps"] = int(np.count_nonzero(sat))
+        out[f"{name}_increase_in_sat"] = float(np.mean(up[sat])) if sat.any() else math.nan
+        out[f"{name}_increase_outside_sat"] = float(np.mean(up[~sat])) if (~sat).any() else 0.0
+        clean = ~sat & match
+        out[f"{name}_clean_steps"] = int(np.count_nonzero(clean))
+        out[f"{name}_increase_clean"] = float(np.mean(up[clean])) if clean.any() else math.nan
+        total = float(np.sum(dv[up]))
+        out[f"{name}_increase_share_sat"] = (
+            float(np.sum(dv[up & sat]) / total) if total > 0 else math.nan
+        )
+        out[f"{name}_start"] = float(v[0])
+        out[f"{name}_end"] = float(v[-1])
+    s_sq = 0.5 * sum(s[k][-1] ** 2 for k in ("s_eps", "s_psi", "s_theta") if k in s)
+    if "V" in s and s["V_weighted"][-1] > 0:
+        out["lyap_w_param_share_end"] = float((s["V"][-1] - s_sq) / s["V_weighted"][-1])
+    out["theta_mismatch_fraction"] = float(np.mean(~match))
+    return out
+
+
+# ----------------------------------------------------------------------------- verdicts
+
+
+class Verdict(NamedTuple):
+    verdict: str
+    measured: str
+
+
+def _fmt(value, digits: int = 3) -> str:
+    if value is None:
+        return "–"
+    if isinstance(value, bool | np.bool_):
+        return "yes" if value else "no"
+    if isinstance(value, int | np.integer):
+        return str(int(value))
+    value = float(value)
+    if math.isnan(value):
+        return "–"
+    if math.isinf(value):
+        return "∞" if value > 0 else "−∞"
+    if value == 0:
+        return "0"
+    return f"{value:.{digits}g}"
+
+
+def _pct(value) -> str:
+    return "–" if value is None or math.isnan(value) else f"{100 * value:.3g} %"
+
+
+def _lost(m: dict) -> Verdict | None:
+    if m.get("success"):
+        return None
+    return Verdict(FAILS, f"lost control: {m.get('message', 'run failed')}")
+
+
+def _settling_text(m: dict) -> str:
+    parts = [f"{GREEK[a]} {_fmt(m.get(f'settling_{a}'))} s" for a in AXES]
+    return "worst settling to 0.02 rad after an event: " + ", ".join(parts)
+
+
+def _unsettled(m: dict) -> list[str]:
+    return [GREEK[a] for a in AXES if not math.isfinite(m.get(f"settling_{a}", math.nan))]
+
+
+def judge_tracking(m: dict) -> Verdict:
+    """Errors converge after each change: every axis settles into ±TOL after each of its
+    events before the next (holds); only the final error is within TOL (caveat)."""
+    lost = _lost(m)
+    if lost:
+        return lost
+    final = m.get("final_abs_e", math.nan)
+    text = f"final max |e| = {_fmt(final)} rad; {_settling_text(m)}"
+    if not final < TOL:
+        return Verdict(FAILS, text)
+    unsettled = _unsettled(m)
+    if not unsettled:
+        return Verdict(HOLDS, text)
+    return Verdict(CAVEAT, text + f" (∞: {', '.join(unsettled)} not settled before its next event)")
+
+
+def judge_estimates(m: dict) -> Verdict:
+    """Final relative error of every estimate below ESTIMATE_HOLDS (holds) or
+    ESTIMATE_CAVEAT (caveat)."""
+    lost = _lost(m)
+    if lost:
+        return lost
+    rel = {k[: -len("_rel_error")]: v for k, v in m.items() if k.endswith("_rel_error")}
+    if not rel:
+        return Verdict(FAILS, "no estimates recorded")
+    text = "final |P̂ − P|/|P|: " + ", ".join(
+        f"{ESTIMATE_LABELS.get(k, k).split(' =')[0]} {_pct(v)}" for k, v in rel.items()
+    )
+    worst = max(rel.values())
+    if worst < ESTIMATE_HOLDS:
+        return Verdict(HOLDS, text)
+    if worst < ESTIMATE_CAVEAT:
+        return Verdict(CAVEAT, text)
+    return Verdict(FAILS, text)
+
+
+def judge_disturbance(m: dict) -> Verdict:
+    """Errors decay after each jump (settling into ±TOL before the next event, final error
+    within TOL) without significant overshoot (< OVERSHOOT of the jump)."""
+    lost = _lost(m)
+    if lost:
+        return lost
+    final, over = m.get("final_abs_e", math.nan), m.get("overshoot", math.nan)
+    text = f"final max |e| = {_fmt(final)} rad; overshoot {_pct(over)} of the jump; "
+    text += _settling_text(m)
+    if not final < TOL:
+        return Verdict(FAILS, text)
+    if not _unsettled(m) and not over >= OVERSHOOT:
+        return Verdict(HOLDS, text)
+    return Verdict(CAVEAT, text)
+
+
+def judge_saturation(m: dict) -> Verdict:
+    """Control signals reach the ±20 N limits at some sample."""
+    lost = _lost(m)
+    if lost:
+        return lost
+    fraction = m.get("saturation_fraction", math.nan)
+    text = f"saturated in {_pct(fraction)} of the samples"
+    return Verdict(HOLDS if fraction > 0 else FAILS, text)
+
+
+def judge_initial(m: dict) -> Verdict:
+    """All angles reach ±TOL of their targets within IC_HORIZON and stay there until each
+    next event (holds); only the final error within TOL (caveat)."""
+    lost = _lost(m)
+    if lost:
+        return lost
+    final = m.get("final_abs_e", math.nan)
+    text = f"final max |e| = {_fmt(final)} rad; {_settling_text(m)}"
+    if not final < TOL:
+        return Verdict(FAILS, text)
+    if not _unsettled(m) and m.get("settling", math.inf) <= IC_HORIZON:
+        return Verdict(HOLDS, text)
+    return Verdict(CAVEAT, text)
+
+
+def judge_initial_saturation(m: dict) -> Verdict:
+    """Controls saturate in the first IC_SATURATION_WINDOW s and not in the final window
+    (holds); saturate at first and less at the end (caveat)."""
+    lost = _lost(m)
+    if lost:
+        return lost
+    start, end = m.get("saturation_start", math.nan), m.get("saturation_final", math.nan)
+    text = (
+        f"saturated in {_pct(start)} of the first {IC_SATURATION_WINDOW:g} s and "
+        f"{_pct(end)} of the last {FINAL_WINDOW:g} s"
+    )
+    if start > 0 and end == 0:
+        return Verdict(HOLDS, text)
+    if start > 0 and end < start:
+        return Verdict(CAVEAT, text)
+    return Verdict(FAILS, text)
+
+
+def judge_precision(m: dict) -> Verdict:
+    """max |e| after PRECISION_SKIP below PRECISION_HOLDS (holds) or PRECISION_CAVEAT."""
+    lost = _lost(m)
+    if lost:
+        return lost
+    late = m.get("late_max_abs_e", math.nan)
+    parts = ", ".join(f"{GREEK[a]} {_fmt(m.get(f'late_max_abs_e_{a}'))}" for a in AXES)
+    text = f"max |e| after {PRECISION_SKIP:g} s: {parts} rad; σ_e = {_fmt(m.get('sigma_e'))} rad² s"
+    if late < PRECISION_HOLDS:
+        return Verdict(HOLDS, text)
+    if late < PRECISION_CAVEAT:
+        return Verdict(CAVEAT, text)
+    return Verdict(FAILS, text)
+
+
+def judge_table2(m: dict, key: str, paper: float) -> Verdict:
+    """Our value of ``key`` within TABLE2_FACTOR of the paper's: "holds with a caveat" (the
+    paper's run length and amplitudes are unknown); otherwise "does not hold"."""
+    lost = _lost(m)
+    if lost:
+        return lost
+    ours = m.get(key, math.nan)
+    ratio = ours / paper
+    text = f"ours {_fmt(ours)} vs paper {_fmt(paper)} (ratio {_fmt(ratio)})"
+    if 1.0 / TABLE2_FACTOR <= ratio <= TABLE2_FACTOR:
+        return Verdict(CAVEAT, text)
+    return Verdict(FAILS, text)
+
+
+@dataclass(frozen=True)
+class Claim:
+    experiment: str
+    source: str
+    quote: str
+    test: str
+    judge: Callable[[dict], Verdict]
+
+
+CLAIMS: tuple[Claim, ...] = (
+    Claim("nominal", "Sec. 4.2.1, Fig. 4",
+          "the motion tracking errors converge gradually to zero after each reference "
+          "trajectory change",
+          f"every error settles into ±{TOL} rad after each of its axis's events before the "
+          f"next, and final |e| < {TOL} rad", judge_tracking),
+    Claim("nominal", "Sec. 4.2.1, Fig. 5",
+          "The adaptive parameters show good convergence to their nominal values",
+          f"final |P̂ − P|/|P| of every estimate < {ESTIMATE_HOLDS:.0%} "
+          f"(caveat: < {ESTIMATE_CAVEAT:.0%})", judge_estimates),
+    Claim("nominal", "Table 2", "proposed method: σ_e = 0.05",
+          f"our σ_e within a factor {TABLE2_FACTOR:g} (never better than a caveat)",
+          partial(judge_table2, key="sigma_e", paper=PAPER_TABLE2["sigma_e"])),
+    Claim("nominal", "Table 2", "proposed method: σ_c = 1.4×10⁴",
+          f"our σ_c within a factor {TABLE2_FACTOR:g} (never better than a caveat)",
+          partial(judge_table2, key="sigma_c", paper=PAPER_TABLE2["sigma_c"])),
+    Claim("disturbances", "Sec. 4.2.2, Fig. 6",
+          "even under the disturbances the controller is efficient in decaying the errors to "
+          "approximately zero without significant overshoot or oscillations",
+          f"run keeps control; every error settles into ±{TOL} rad after each event, final "
+          f"|e| < {TOL} rad, overshoot < {OVERSHOOT:.0%} of the jump", judge_disturbance),
+    Claim("disturbances", "Sec. 4.2.2, Fig. 6e",
+          "the saturation of control signals at ±20",
+          "run keeps control and v1, v2 or u2 is clipped at some sample", judge_saturation),
+    Claim("mass-x2", "Sec. 4.2.3, Fig. 7a,c",
+          "controller is able to get the tracking errors to converge to zero (mass doubled)",
+          f"as nominal: settling into ±{TOL} rad after each event, final |e| < {TOL} rad "
+          f"(caveat: final only)", judge_tracking),
+    Claim("mass-half", "Sec. 4.2.3, Fig. 7b,d",
+          "controller is able to get the tracking errors to converge to zero (mass halved)",
+          f"as nominal: settling into ±{TOL} rad after each event, final |e| < {TOL} rad "
+          f"(caveat: final only)", judge_tracking),
+    Claim("initial-conditions", "Sec. 4.2.4, Fig. 8",
+          "All angles converge quickly to their desired trajectories (shown for 3 s)",
+          f"every error within ±{TOL} rad within {IC_HORIZON:g} s and after each event, final "
+          f"|e| < {TOL} rad (caveat: final only)", judge_initial),
+    Claim("initial-conditions", "Sec. 4.2.4, Fig. 8e",
+          "control signals raising saturation and decreasing gradually as the initial "
+          "tracking errors are minimized",
+          f"saturated within the first {IC_SATURATION_WINDOW:g} s and not in the last "
+          f"{FINAL_WINDOW:g} s (caveat: less at the end)", judge_initial_saturation),
+    Claim("sine", "Sec. 4.2.6, Fig. 10",
+          "the proposed controller tracks all trajectories with high precision",
+          f"max |e| of every axis after {PRECISION_SKIP:g} s < {PRECISION_HOLDS} rad "
+          f"(caveat: < {PRECISION_CAVEAT} rad)", judge_precision),
+)  # fmt: skip
+
+
+def assess(measured: dict[str, dict]) -> list[tuple[Claim, Verdict]]:
+    """The verdict of every claim whose experiment was run."""
+    return [(c, c.judge(measured[c.experiment])) for c in CLAIMS if c.experiment in measured]
+
+
+def worst(verdicts) -> str:
+    verdicts = list(verdicts)
+    return max(verdicts, key=_RANK.__getitem__) if verdicts else "no claim in Sec. 4"
+
+
+# ----------------------------------------------------------------------------- diagnosis
+
+
+def _event_list(scenario) -> list[tuple[float, str]]:
+    """(time, description) of the reference steps and state jumps of a scenario."""
+    out = []
+    for axis in ("eps", "psi"):
+        for component in getattr(scenario.reference, axis, ()):
+            if not hasattr(component, "levels"):
+                continue
+            for t, level in zip(component.times, component.levels, strict=True):
+                out.append((float(t), f"the {GREEK[axis]}* step to {level:g} rad"))
+    for j in getattr(scenario.disturbances, "jumps", ()):
+        unit = "rad" if j.axis in AXES else "rad/s"
+        out.append((float(j.time), f"the {j.value:+g} {unit} jump of {GREEK.get(j.axis, j.axis)}"))
+    return sorted(out)
+
+
+def diagnose_failure(scenario, result: SimResult, *, window: float = 0.5) -> str:
+    """Markdown: when and why a run lost control, from its recorded signals."""
+    if result.success:
+        return f"**{scenario.name}** kept control."
+    t_fail = result.t_fail if result.t_fail is not None else float("nan")
+    lines = [f"**{scenario.name}** lost control: {result.message}."]
+    before = [(t, what) for t, what in _event_list(scenario) if t <= t_fail]
+    if before:
+        t_ev, what = before[-1]
+        lines.append(
+            f"The last event before was {what} at {t_ev:g} s ({t_fail - t_ev:.2f} s earlier)."
+        )
+    t, s = result.t, result.signals
+    if t.size:
+        inside = t >= t_fail - window
+        parts = []
+        if "saturated" in s:
+            parts.append(f"a control signal was clipped in {_pct(np.mean(s['saturated'][inside]))}")
+        if "theta_star" in s:
+            ts = s["theta_star"][inside]
+            flips = int(np.count_nonzero(np.diff(np.sign(ts[ts != 0])))) if ts.size else 0
+            parts.append(
+                f"θ* ranged over [{_fmt(ts.min())}, {_fmt(ts.max())}] rad and changed sign "
+                f"{flips} times"
+            )
+        if "ddtheta_cmd" in s:
+            parts.append(
+                f"the θ* acceleration fed to the pitch loop reached "
+                f"{_fmt(np.max(np.abs(s['ddtheta_cmd'][inside])))} rad/s²"
+            )
+        if "v1" in s and "v2" in s:
+            parts.append(
+                f"|v1| ≤ {_fmt(np.max(np.abs(s['v1'][inside])))} N while "
+                f"|v2| reached {_fmt(np.max(np.abs(s['v2'][inside])))} N"
+            )
+        names, true = result.meta.get("param_names", ()), result.meta.get("true_params", ())
+        if "P_theta" in s and "P_theta" in names:
+            p_true = true[list(names).index("P_theta")]
+            parts.append(f"P̂_θ was {_fmt(s['P_theta'][-1])} (true {_fmt(p_true)})")
+        if parts:
+            lines.append(f"In the last {window:g} s before: " + "; ".join(parts) + ".")
+        lines.append(
+            f"Largest |θ| recorded: {_fmt(np.max(np.abs(result.x[:, 2])))} rad, "
+            f"|ε|: {_fmt(np.max(np.abs(result.x[:, 0])))} rad."
+        )
+    return " ".join(lines)
+
+
+# ----------------------------------------------------------------------------- tables
+
+CSV_COLUMNS = (
+    "experiment", "figure", "success", "message", "t_fail",
+    "sigma_e", "sigma_c", "sigma_e_eps", "sigma_e_psi", "sigma_e_theta",
+    "sigma_c_v1", "sigma_c_v2", "sigma_c_u2",
+    "max_abs_e_eps", "max_abs_e_psi", "max_abs_e_theta",
+    "rms_e_eps", "rms_e_psi", "rms_e_theta",
+    "final_abs_e_eps", "final_abs_e_psi", "final_abs_e_theta",
+    "settling_eps", "settling_psi", "settling_theta",
+    "saturation_fraction",
+    "P_eps_J_rel_error", "P_eps_G_rel_error", "P_psi_rel_error", "P_theta_rel_error",
+)  # fmt: skip
+
+
+def _csv_value(value) -> str:
+    if value is None:
+        return ""
+    if isinstance(value, bool | np.bool_):
+        return str(bool(value))
+    if isinstance(value, int | np.integer):
+        return str(int(value))
+    if isinstance(value, float | np.floating):
+        value = float(value)
+        if math.isnan(value):
+            return ""
+        if math.isinf(value):
+            return "inf" if value > 0 else "-inf"
+        return f"{value:.10g}"
+    return str(value)
+
+
+def metrics_rows(runs: list[Run]) -> tuple[list[str], list[list[str]]]:
+    """Header and rows of metrics.csv: CSV_COLUMNS, then any further metric of the runs."""
+    extra = []
+    for run in runs:
+        for key in run.result.metrics():
+            if key not in CSV_COLUMNS and key not in extra:
+                extra.append(key)
+    header = [*CSV_COLUMNS, *extra]
+    rows = [[_csv_value(run.measured.get(k)) for k in header] for run in runs]
+    return header, rows
+
+
+def _cell(text) -> str:
+    return str(text).replace("|", "\\|").replace("\n", " ")
+
+
+def _table(header: list[str], rows: list[list]) -> str:
+    lines = ["| " + " | ".join(_cell(h) for h in header) + " |"]
+    lines.append("|" + "|".join("---" for _ in header) + "|")
+    lines += ["| " + " | ".join(_cell(c) for c in row) + " |" for row in rows]
+    return "\n".join(lines)
+
+
+def metrics_markdown(runs: list[Run]) -> str:
+    """The metrics as two Markdown tables, one row per experiment."""
+    a_head = ["experiment", "kept control", "σ_e [rad² s]", "σ_c [N² s]", "σ_e ε / ψ / θ",
+              "max |e| ε / ψ / θ [rad]", "RMS e ε / ψ / θ [rad]", "message"]  # fmt: skip
+    estimates = [f"rel. error {ESTIMATE_LABELS[k].split(' =')[0]}" for k in ESTIMATE_LABELS]
+    b_head = ["experiment", "settling ε / ψ / θ [s]", "final |e| ε / ψ / θ [rad]", "saturated",
+              *estimates]  # fmt: skip
+
+    def triple(m, prefix):
+        return " / ".join(_fmt(m.get(f"{prefix}_{a}")) for a in AXES)
+
+    a_rows, b_rows = [], []
+    for run in runs:
+        m = run.measured
+        a_rows.append([m["experiment"], _fmt(m["success"]), _fmt(m.get("sigma_e"), 4),
+                       _fmt(m.get("sigma_c"), 4), triple(m, "sigma_e"), triple(m, "max_abs_e"),
+                       triple(m, "rms_e"), m["message"]])  # fmt: skip
+        rel = [_pct(m.get(f"{k}_rel_error", math.nan)) for k in ESTIMATE_LABELS]
+        b_rows.append([m["experiment"], triple(m, "settling"), triple(m, "final_abs_e"),
+                       _pct(m.get("saturation_fraction")), *rel])  # fmt: skip
+    return (
+        "Tracking and control effort (σ_e, σ_c of Eq. 15):\n\n"
+        + _table(a_head, a_rows)
+        + f"\n\nSettling into ±{TOL} rad after each event of the axis (∞: not settled before "
+        f"the next event), largest |e| over the last {FINAL_WINDOW:g} s, fraction of samples "
+        "with a clipped control signal, and final relative error of each estimate:\n\n"
+        + _table(b_head, b_rows)
+        + "\n"
+    )
+
+
+# ----------------------------------------------------------------------------- interpretation
+
+
+def _steps_text(components) -> str:
+    parts = []
+    for c in components:
+        if hasattr(c, "levels"):
+            steps = ", ".join(
+                f"{lv:g} rad at {t:g} s" for t, lv in zip(c.times, c.levels, strict=True)
+            )
+            parts.append(f"steps to {steps} through ω_n²/(s+ω_n)², ω_n = {c.omega_n:g} rad/s")
+        elif hasattr(c, "amplitude"):
+            text = f"{c.amplitude:g} sin({c.frequency:g} t"
+            text += f" + {c.phase:g})" if c.phase else ")"
+            text += f" + {c.offset:g}" if c.offset else ""
+            parts.append(text + " rad")
+    return " + ".join(parts) or "zero"
+
+
+def _reference_text(reference) -> str:
+    return f"ε* = {_steps_text(reference.eps)}; ψ* = {_steps_text(reference.psi)}"
+
+
+def interpretation_rows(runs: list[Run]) -> list[list[str]]:
+    """DESIGN.md §3, row by row, with what the code actually does (read off the objects)."""
+    from .controllers import CONTROLLERS
+    from .controllers.autopilot import SATURATIONS, THETA_DERIVATIVES
+
+    by_name = {r.scenario.name: r for r in runs}
+    base = by_name.get("nominal", runs[0])
+    sc, p = base.scenario, base.scenario.plant
+    c = sc.controller
+    cfg = dataclasses.asdict(c) if dataclasses.is_dataclass(c) else {}
+    fs, dt = float(sc.fs), 1.0 / float(sc.fs)
+
+    def across(key, fn=max, unit=""):
+        values = [(r.scenario.name, r.measured.get(key, math.nan)) for r in runs]
+        text = ", ".join(f"{n} {_fmt(v)}{unit}" for n, v in values)
+        return text, fn(v for _, v in values)
+
+    def preset_text(name, fn):
+        run = by_name.get(name)
+        return fn(run.scenario) if run else f"(preset {name!r} not in this reproduction)"
+
+    ddtheta, _ = across("max_abs_ddtheta_cmd", unit=" rad/s²")
+    flips, _ = across("v1_sign_changes")
+    u1_text, u1_max = across("max_abs_u1", unit=" N")
+    min_u1, _ = across("min_u1", unit=" N")
+
+    def mass_text(s):
+        ratios = {}
+        for field in dataclasses.fields(p):
+            r = getattr(s.plant, field.name) / getattr(p, field.name)
+            if not math.isclose(r, 1.0):
+                ratios[field.name] = r
+        same = [f.name for f in dataclasses.fields(p) if f.name not in ratios]
+        scaled = ", ".join(f"{k} ×{v:g}" for k, v in ratios.items())
+        ptrue = s.plant.regressor_params() / p.regressor_params()
+        return (
+            f"{s.name}: {scaled}; unchanged: {', '.join(same)}; hence G and the true P of "
+            f"Eq. 10 scale by {', '.join(f'{v:g}' for v in ptrue)}"
+        )
+
+    def jumps_text(s):
+        jumps = s.disturbances.jumps
+        text = "; ".join(f"{j.value:+g} rad on {GREEK.get(j.axis, j.axis)} at {j.time:g} s"
+                         for j in jumps)  # fmt: skip
+        return (
+            f"state jumps {text or '(none)'}, added to the true state at the first sample at or "
+            "after the time, before the controller reads it (options: InputTorque, "
+            "MeasurementOffset)"
+        )
+
+    def ic_text(s):
+        return (
+            f"x0 = {list(s.x0)} [ε, ψ, θ, ε̇, ψ̇, θ̇], run for {s.duration:g} s with the nominal "
+            f"reference ({_reference_text(s.reference)}), so the first steps fall inside the run"
+        )
+
+    def sine_text(s):
+        return (
+            f"{_reference_text(s.reference)}; the paper's 'rad/s' taken as the angular "
+            f"frequency ω in sin(ω t); run for {s.duration:g} s"
+        )
+
+    G, hover = p.G, p.hover_thrust
+    limits = sc.limits
+    rows = [
+        ["sign of G", "Eq. 1a as printed, G = g(M_h L_a − M_w L_w) from Table 1 (negative)",
+         f"G = {p.g:g}·({p.M_h:g}·{p.L_a:g} − {p.M_w:g}·{p.L_w:g}) = {G:.4g} N m, used with the "
+         f"sign of Eq. 1a, J_ε ε̈ = G cos ε + L_a cos θ u1. With G < 0 the gravity torque "
+         f"G cos ε = −{-G:.4g} cos ε N m pulls the rotor end of the arm down, so hovering at "
+         f"ε = θ = 0 needs an upward thrust u1 = −G/L_a = {hover:.4g} N, and the true "
+         f"P_ε,2 = G/L_a = {G / p.L_a:.4g} N. A free-body balance with Table 1's heavier "
+         f"counterweight (M_w L_w > M_h L_a) would give the opposite torque (the counterweight "
+         f"would lift the rotor end and hover would need −{hover:.4g} N): Eq. 1a as printed "
+         f"behaves like an arm whose rotor side is the heavier one, the usual laboratory "
+         f"situation."],
+        ["g", "9.81 in the plant (Table 1); the controller never uses g",
+         f"plant g = {p.g:g} m/s² (Sec. 4.1 says 9.8; only the plant uses g). The controller "
+         f"has no g or mass parameter: it learns G/L_a as P̂_ε,2."],
+        ["θ*′ and θ*″ for θ_r″", "backward differences of θ* between samples",
+         f"theta_derivative = {cfg.get('theta_derivative', '?')!r} (options "
+         f"{', '.join(THETA_DERIVATIVES)}): θ̇*_k = (θ*_k − θ*_(k−1))/Δt and "
+         f"θ̈*_k = (θ̇*_k − θ̇*_(k−1))/Δt with Δt = {dt:g} s, both zero at the first sample; "
+         f"the pitch loop tracks θ*_k itself. Largest |θ̈*| fed to the pitch loop: {ddtheta}."],
+        ["θ* when cos ε·v1 = 0", "±π/2 with the sign of v2, 0 when v2 = 0",
+         "as DESIGN (autopilot.thrust_and_pitch). θ* = atan(v2/(cos ε v1)) is atan, not atan2: "
+         "when v1 changes sign while v2 ≠ 0, θ* changes sign, a jump of up to π when |v1| is "
+         f"small against |v2|. Sign changes of v1: "
+         f"{flips}. cos ε = 0 cannot occur: |ε| > {limits.max_roll:.4g} rad ends a run."],
+        ["S when v1 = 0", "0 (Eq. 5)",
+         "u1 = 0 when v1 = 0, else u1 = sgn(v1)·√(v1² + v2²/cos²ε): u1 < 0 (rotors pushing "
+         f"down) whenever v1 < 0. Smallest u1: {min_u1}."],
+        ["saturation ±20", "clip v1, v2 and u2 (the signals of Fig. 6e)",
+         f"saturation = {cfg.get('saturation', '?')!r} (options {', '.join(SATURATIONS)}), "
+         f"limit = {_fmt(cfg.get('limit'))} N: v1 and v2 clipped before Eqs. 5–6, u2 after "
+         "Eq. 11c; the 'saturated' signal is 1 when any of the three was clipped. u1 itself is "
+         f"not clipped: largest |u1| {u1_text} (max {_fmt(u1_max)} N)."],
+        ["adaptation law in discrete time", "forward Euler at the controller rate, P̂(0) = 0",
+         f"P̂_(k+1) = P̂_k − Δt Γ Υ_k s_k at fs = {fs:g} Hz, the control at sample k uses P̂_k; "
+         f"P̂(0) = {list(cfg.get('p_hat0', []))}, Γ = {list(cfg.get('gamma', []))}; no "
+         "projection, dead zone or leakage."],
+        ["plant integration", "RK4, 10 substeps per 10 ms sample",
+         f"RK4 with {sc.substeps} substeps per sample (h = {1000 * dt / sc.substeps:g} ms), "
+         "u1 and u2 held between samples (zero-order hold); states recorded at the samples."],
+        ["reference amplitudes and times (Fig. 3)",
+         "our choice of steps through ω_n²/(s+ω_n)², ω_n = 2 rad/s",
+         f"scenarios.PAPER_REFERENCE: {_reference_text(sc.reference)}; {sc.duration:g} s runs "
+         "(the paper gives neither amplitudes nor times)."],
+        ['"step disturbance of 1 rad" (Sec. 4.2.2)',
+         "state jump of +1 rad: yaw at 4 s, pitch at 9 s, roll at 14 s",
+         preset_text("disturbances", jumps_text)],
+        ['"mass changed by a factor"', "M_h, M_w and the three inertias scaled together",
+         "; ".join(preset_text(n, mass_text) for n in ("mass-x2", "mass-half"))
+         + ". The controller is unchanged (P̂(0) = 0)."],
+        ["initial conditions", "ε = ψ = θ = 0.25 rad, shown over 3 s",
+         preset_text("initial-conditions", ic_text)],
+        ["sine references", "0.33 rad/s yaw and 0.5 rad/s roll, our amplitudes",
+         preset_text("sine", sine_text)],
+        ["σ_e", "includes e_θ = θ − θ*, integrated on the plant grid",
+         "σ_e = ∫(e_ε² + e_ψ² + e_θ²) dt with e_θ = θ − θ* (θ* of Eq. 6 at each sample), by "
+         f"the trapezoid rule on the controller's sample grid (Δt = {dt:g} s): the engine "
+         "records states only at the samples, not on the RK4 substep grid DESIGN names. "
+         "σ_c = Σ Δt (v1² + v2² + u2²) of the clipped, held signals (exact for the hold)."],
+        ["PID and adaptive SMC", "our designs through the same autopilot",
+         f"not implemented yet (controllers available: {', '.join(sorted(CONTROLLERS))}); see "
+         "the section on Fig. 9 and Table 2."],
+        ["(not in §3) controller gains", "Sec. 4.1",
+         f"η = {list(cfg.get('eta', []))}, K = {list(cfg.get('K', []))} for (ε, ψ, θ), "
+         f"Γ = {list(cfg.get('gamma', []))} for (P_ε,1, P_ε,2, P_ψ, P_θ), fs = {fs:g} Hz."],
+        ["(not in §3) lost control", "—",
+         f"a run stops with success = False when |ε| > {limits.max_roll:.4g} rad, "
+         f"|θ| > {limits.max_pitch:.4g} rad, a rate exceeds {limits.max_rate:g} rad/s or a "
+         "value becomes non-finite (engine.Limits); its arrays end there."],
+        ["(not in §3) settling and final error", "—",
+         f"settling time of an axis: longest time from one of its events until |e| stays "
+         f"within ±{TOL} rad up to its next event (∞ if never); events: ε the ε* steps, ψ the "
+         "ψ* steps, θ all steps, each axis also every state jump (Scenario.events()). Final "
+         f"error: largest |e| over the last {FINAL_WINDOW:g} s."],
+        ["(not in §3) Lyapunov function", "—",
+         "V as printed, ½(Σ s² + Σ P̃ᵀΓ⁻¹P̃), and V_weighted with s² weighted by J_ε/L_a, "
+         "J_ψ/L_a, J_θ/L_h (the form whose derivative is −Σ K s² for Eq. 1), both from the "
+         "recorded s and P̂ and the true P (diagnostic only, never used for control)."],
+    ]  # fmt: skip
+    return rows
+
+
+# ----------------------------------------------------------------------------- report
+
+
+def _lyapunov_section(runs: list[Run], figures: dict[str, str]) -> str:
+    rows = []
+    for run in runs:
+        m = run.measured
+        if "lyap_w_steps" not in m:
+            continue
+        rows.append([
+            m["experiment"], m["lyap_w_steps"], _pct(m["lyap_w_decrease_fraction"]),
+            _pct(m["lyap_w_increase_fraction"]),
+            f"{_pct(m['lyap_w_increase_in_sat'])} of {m['lyap_w_sat_steps']}",
+            _pct(m["lyap_w_increase_outside_sat"]),
+            f"{_pct(m['lyap_w_increase_clean'])} of {m['lyap_w_clean_steps']}",
+            _pct(m["lyap_w_increase_share_sat"]), _pct(m["lyap_increase_fraction"]),
+            f"{_fmt(m['lyap_w_start'], 4)} → {_fmt(m['lyap_w_end'], 4)}",
+        ])  # fmt: skip
+    head = ["experiment", "steps", "V_w decreases", "V_w increases",
+            "increases in saturated steps", "increases in unsaturated steps",
+            f"increases, unsaturated and |e_θ| < {THETA_MATCH:g} rad",
+            "share of the total rise in saturated steps", "V (printed) increases",
+            "V_w first → last"]  # fmt: skip
+    text = [
+        "Theorem 1 derives V̇ = −K_ε s_ε² − K_ψ s_ψ² − K_θ s_θ² ≤ 0 under three assumptions "
+        "the simulation breaks: (i) no saturation (the proof uses the unclipped Eq. 11), "
+        "(ii) θ = θ* (only then does the plant realise v1 = cos θ u1 and v2 = cos ε sin θ u1 "
+        "as commanded), and (iii) continuous time (here the control is held for 10 ms and "
+        "the adaptation is a forward-Euler step). The printed V also drops the inertia "
+        "factors of Eq. 14, so we track both V and V_weighted (see Interpretation choices).",
+        "",
+        "We take the change V(t_(k+1)) − V(t_k) over each sample step, count it as an increase "
+        f"above {LYAPUNOV_REL:g}·max(1, |V|), and classify the step by the saturation flag at "
+        f"sample k and by whether |e_θ| < {THETA_MATCH:g} rad (θ ≈ θ*). Increases in steps "
+        "that are neither saturated nor pitch-mismatched come from assumption (iii): the "
+        "sampling, the hold, the Euler step and the finite-difference θ* derivatives (and, "
+        "in the disturbance run, from the state jumps themselves).",
+        "",
+        _table(head, rows) if rows else "No run recorded a Lyapunov function.",
+    ]
+    nominal = next((r for r in runs if r.scenario.name == "nominal"), None)
+    if nominal is not None and "lyap_w_steps" in nominal.measured:
+        m = nominal.measured
+        text += [
+            "",
+            f"Along the nominal run V_weighted decreases in {_pct(m['lyap_w_decrease_fraction'])}"
+            f" of the {m['lyap_w_steps']} steps and rises in "
+            f"{_pct(m['lyap_w_increase_fraction'])}: in {_pct(m['lyap_w_increase_in_sat'])} of "
+            f"the {m['lyap_w_sat_steps']} saturated steps and "
+            f"{_pct(m['lyap_w_increase_outside_sat'])} of the unsaturated ones; θ differs from "
+            f"θ* by more than {THETA_MATCH:g} rad in {_pct(m['theta_mismatch_fraction'])} of "
+            f"the samples. It goes from {_fmt(m['lyap_w_start'], 4)} to "
+            f"{_fmt(m['lyap_w_end'], 4)}; at the end the parameter part ½ Σ P̃ᵀΓ⁻¹P̃ is "
+            f"{_pct(m.get('lyap_w_param_share_end', math.nan))} of it"
+            + (
+                " (the estimates end far from their true values, Fig. 5)."
+                if m.get("max_estimate_error", 0) >= ESTIMATE_CAVEAT
+                else "."
+            ),
+        ]
+        if "lyapunov_nominal" in figures:
+            text += ["", f"![Lyapunov functions, nominal run]({figures['lyapunov_nominal']})"]
+    return "\n".join(text)
+
+
+def _table2_section(runs: list[Run]) -> str:
+    nominal = next((r for r in runs if r.scenario.name == "nominal"), None)
+    if nominal is None:
+        return "The nominal preset was not run."
+    m, sc = nominal.measured, nominal.scenario
+    cfg = dataclasses.asdict(sc.controller) if dataclasses.is_dataclass(sc.controller) else {}
+    limit = float(cfg.get("limit", 20.0))
+    bound = 3 * limit**2 * sc.duration
+    hover = sc.plant.hover_thrust**2
+    rows = [
+        ["σ_e [rad² s]", _fmt(PAPER_TABLE2["sigma_e"]), _fmt(m.get("sigma_e"), 4),
+         " + ".join(_fmt(m.get(f"sigma_e_{a}")) for a in AXES) + " (ε + ψ + θ)"],
+        ["σ_c [N² s]", _fmt(PAPER_TABLE2["sigma_c"]), _fmt(m.get("sigma_c"), 4),
+         " + ".join(_fmt(m.get(f"sigma_c_{k}")) for k in ("v1", "v2", "u2")) + " (v1 + v2 + u2)"],
+    ]  # fmt: skip
+    return "\n".join(
+        [
+            _table(["metric", "paper, proposed method", "ours, nominal", "parts"], rows),
+            "",
+            f"The paper states neither the run length nor the reference amplitudes behind "
+            f"Table 2, so only the order of magnitude can be compared. Our nominal run lasts "
+            f"{sc.duration:g} s. With |v1|, |v2|, |u2| ≤ {limit:g} N, σ_c ≤ 3·{limit:g}²·T = "
+            f"{_fmt(bound, 4)} N² s for T = {sc.duration:g} s, and holding the hover alone "
+            f"costs v1² = (G/L_a)² = {hover:.3g} N² per second, {_fmt(hover * sc.duration, 3)} "
+            f"N² s over the run. The paper's 1.4×10⁴ therefore implies either a far longer run "
+            f"(≈ {PAPER_TABLE2['sigma_c'] / hover:.0f} s of hovering) or control signals near "
+            f"their limits for most of {sc.duration:g} s.",
+        ]
+    )
+
+
+def render_report(runs: list[Run], figures: dict[str, str]) -> str:
+    """report.md from the runs and the figure files (name -> relative path)."""
+    measured = {r.scenario.name: r.measured for r in runs}
+    verdicts = assess(measured)
+    lines = [
+        "# Reproduction report: Adaptive Control of a 3-DOF Helicopter Under Structured and "
+        "Unstructured Uncertainties",
+        "",
+        f"Produced by `{COMMAND}` with heli3dof {__version__}. The content depends only on the "
+        "code and its presets (no dates, timings or paths), so two reports can be diffed.",
+        "",
+        "Every preset of `heli3dof.scenarios.PRESETS` was run once (controller: "
+        + ", ".join(sorted({str(getattr(r.scenario.controller, "name", "?")) for r in runs}))
+        + "; its gains and P̂(0) are listed in Section 3):",
+        "",
+    ]
+    for run in runs:
+        sc, m = run.scenario, run.measured
+        state = "kept control" if m["success"] else f"**lost control** ({m['message']})"
+        lines.append(f"- `{sc.name}` ({sc.figure or 'no figure'}): {sc.description} — {state}.")
+    lines += [
+        "",
+        "## 1. Claims of Section 4 and what we measured",
+        "",
+        "The verdicts are decided by code (`heli3dof.report.judge_*`) from the numbers in the "
+        "*measured* column, against the thresholds listed below the table. Nothing was tuned "
+        "to make a claim hold: the presets follow the paper, with the interpretation choices "
+        "of Section 3 of this report. A run that lost control fails every claim made on it.",
+        "",
+    ]
+    rows = [
+        [i + 1, c.experiment, c.source, f"“{c.quote}”", c.test, v.measured, f"**{v.verdict}**"]
+        for i, (c, v) in enumerate(verdicts)
+    ]
+    lines.append(
+        _table(["#", "experiment", "source", "paper", "test", "measured", "verdict"], rows)
+    )
+    lines += ["", "Verdict per experiment (the worst of its claims):", ""]
+    per_exp = []
+    for run in runs:
+        name = run.scenario.name
+        mine = [v.verdict for c, v in verdicts if c.experiment == name]
+        per_exp.append([name, run.scenario.figure, _fmt(run.measured["success"]), worst(mine)])
+    lines.append(_table(["experiment", "paper figure", "kept control", "verdict"], per_exp))
+    counts = {k: sum(v.verdict == k for _, v in verdicts) for k in (HOLDS, CAVEAT, FAILS)}
+    lines += [
+        "",
+        f"Of {len(verdicts)} claims: {counts[HOLDS]} hold, {counts[CAVEAT]} hold with a caveat, "
+        f"{counts[FAILS]} do not hold.",
+        "",
+        "Thresholds:",
+        "",
+        f"- settling band ±{TOL} rad on every error (settling 0 s: the error never left the "
+        "band; ∞: it did not return into the band before the axis's next event); final error "
+        f"= largest |e| over the last {FINAL_WINDOW:g} s, must be < {TOL} rad;",
+        f"- estimates: final relative error < {ESTIMATE_HOLDS:.0%} holds, < "
+        f"{ESTIMATE_CAVEAT:.0%} holds with a caveat;",
+        f"- disturbances: overshoot (opposite-sign excursion of the jumped axis's error) "
+        f"< {OVERSHOOT:.0%} of the jump;",
+        f"- initial conditions: settled within {IC_HORIZON:g} s; saturation expected in the "
+        f"first {IC_SATURATION_WINDOW:g} s and none in the last {FINAL_WINDOW:g} s;",
+        f"- sine: max |e| after {PRECISION_SKIP:g} s < {PRECISION_HOLDS} rad holds, < "
+        f"{PRECISION_CAVEAT} rad holds with a caveat;",
+        f"- Table 2: within a factor {TABLE2_FACTOR:g} holds with a caveat (the setup is "
+        "unknown), otherwise does not hold.",
+        "",
+        "### Runs that lost control",
+        "",
+    ]
+    failed = [r for r in runs if not r.measured["success"]]
+    for run in failed:
+        lines.append(diagnose_failure(run.scenario, run.result))
+        fig = figures.get(run.scenario.name)
+        if fig:
+            lines += ["", f"![{run.scenario.name}: lost control]({fig})"]
+        lines.append("")
+    if not failed:
+        lines += ["None: every run kept control.", ""]
+    lines += [
+        "### Table 2 (proposed method)",
+        "",
+        _table2_section(runs),
+        "",
+        "## 2. Comparison with PID and adaptive SMC (Fig. 9, Table 2)",
+        "",
+        "This section comes with the baseline controllers (PID and the adaptive sliding-mode "
+        "controller of Li et al. 2015b, designed through the same autopilot), which this "
+        "version does not implement yet. Until then the PID and adaptive-SMC columns of "
+        "Table 2 (σ_e = 0.40 and 0.76, σ_c = 1.4×10⁴ and 2.3×10⁴) and Fig. 9 are not "
+        "reproduced, and no baseline numbers are given.",
+        "",
+        "## 3. Interpretation choices",
+        "",
+        "Every row of DESIGN.md §3 (what the paper leaves open), with what the code does; the "
+        "last rows are further choices made in the code.",
+        "",
+        _table(
+            ["open point", "DESIGN.md §3 (paper preset)", "as implemented"],
+            interpretation_rows(runs),
+        ),
+        "",
+        "## 4. Lyapunov function (Theorem 1)",
+        "",
+        _lyapunov_section(runs, figures),
+        "",
+        "## 5. Metrics",
+        "",
+        "Also in `metrics.csv` (one row per experiment, full precision) and `metrics.md`.",
+        "",
+        metrics_markdown(runs),
+        "## 6. Figures",
+        "",
+    ]
+    captions = {
+        "reference": "Fig. 3 — desired roll ε* and yaw ψ* (nominal reference)",
+        "nominal": "Fig. 4 — nominal case: (a) tracking errors, (b) yaw, (c) pitch, (d) roll, "
+        "(e) control signals",
+        "estimates": "Fig. 5 — parameter estimates (a) P̂_ε, (b) P̂_θ, (c) P̂_ψ, true values dashed",
+        "disturbances": "Fig. 6 — 1 rad state jumps on yaw, pitch and roll",
+        "mass": "Fig. 7 — tracking errors and control signals, mass doubled and halved",
+        "initial-conditions": "Fig. 8 — initial conditions ε = ψ = θ = 0.25 rad",
+        "sine": "Fig. 10 — sine references",
+        "lyapunov_nominal": "V and V_weighted along the nominal run, saturated samples shaded",
+    }
+    for key, path in figures.items():
+        caption = captions.get(key, f"{key}: response")
+        lines += [f"**{caption}** (`{path}`)", "", f"![{caption}]({path})", ""]
+    lines += [
+        "## 7. Files",
+        "",
+        "- `<experiment>.csv`: one row per 10 ms sample — time, states, references, errors, "
+        "inputs, rotor forces and every controller signal (v1, v2, θ*, saturation flag, s, P̂, "
+        "V, V_weighted);",
+        "- `<experiment>.json`: metadata (scenario, controller configuration, plant, true "
+        "parameters, version), success, message and metrics;",
+        "- `metrics.csv`, `metrics.md`: the metrics above, one row per experiment.",
+        "",
+    ]
+    return "\n".join(lines)
+
+
+def _figures(runs: list[Run]) -> dict[str, tuple[str, Callable[[], object]]]:
+    """Figure key -> (file name, builder) for the runs present."""
+    by_name = {r.scenario.name: r for r in runs}
+    out: dict[str, tuple[str, Callable]] = {}
+    if "nominal" in by_name:
+        nominal = by_name["nominal"].result
+        build = partial(plots.reference_figure, nominal, title="Fig. 3: desired trajectories")
+        out["reference"] = ("fig3_reference.png", build)
+    for run in runs:
+        name = run.scenario.name
+        if name in ("mass-x2", "mass-half"):
+            continue
+        file, label = RESPONSE_FIGURES.get(name, (f"response_{name}.png", name))
+        jumps = [j.time for j in getattr(run.scenario.disturbances, "jumps", ())]
+        title = f"{label}: {run.scenario.description or name}"
+        out[name] = (file, partial(plots.response_figure, run.result, title=title, events=jumps))
+        if name == "nominal":
+            title = "Fig. 5: parameter estimates, nominal"
+            build = partial(plots.estimates_figure, run.result, title=title)
+            out["estimates"] = ("fig5_estimates.png", build)
+    if "mass-x2" in by_name and "mass-half" in by_name:
+        out["mass"] = ("fig7_mass.png", partial(
+            plots.mass_figure, by_name["mass-x2"].result, by_name["mass-half"].result,
+            title="Fig. 7: masses and inertias doubled / halved"))  # fmt: skip
+    else:
+        for name in ("mass-x2", "mass-half"):
+            if name in by_name:
+                out[name] = (f"response_{name}.png",
+                             partial(plots.response_figure, by_name[name].result))  # fmt: skip
+    if "nominal" in by_name:
+        out["lyapunov_nominal"] = ("lyapunov_nominal.png", partial(
+            plots.lyapunov_figure, by_name["nominal"].result,
+            title="Lyapunov functions of Theorem 1, nominal run"))  # fmt: skip
+    order = ["reference", "nominal", "estimates", "disturbances", "mass", "initial-conditions",
+             "sine", "lyapunov_nominal"]  # fmt: skip
+    return dict(sorted(out.items(), key=lambda kv: order.index(kv[0]) if kv[0] in order else 99))
+
+
+def write_outputs(out_dir, runs: list[Run], *, progress=None) -> Path:
+    """Series, metrics, figures and report.md of ``runs`` into ``out_dir``; the report path."""
+    say = progress or (lambda msg: None)
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    for run in runs:
+        name = run.scenario.name
+        run.result.to_csv(out / f"{name}.csv")
+        run.result.to_json(out / f"{name}.json", run.scenario.events())
+    header, rows = metrics_rows(runs)
+    with atomic_write(out / "metrics.csv") as fh:
+        writer = csv.writer(fh, lineterminator="\n")
+        writer.writerow(header)
+        writer.writerows(rows)
+    with atomic_write(out / "metrics.md") as fh:
+        fh.write("# Metrics\n\n" + metrics_markdown(runs))
+    figures = {}
+    for key, (file, build) in _figures(runs).items():
+        start = time.perf_counter()
+        plots.save_png(build(), out / file)
+        figures[key] = file
+        say(f"figure {file} ({time.perf_counter() - start:.1f} s)")
+    path = out / "report.md"
+    with atomic_write(path) as fh:
+        fh.write(render_report(runs, figures))
+    say(f"wrote {path}")
+    return path
+
+
+def run_presets(presets=None, *, progress=None) -> list[Run]:
+    """Run each scenario once (default: every preset) and measure it."""
+    from .scenarios import PRESETS
+
+    say = progress or (lambda msg: None)
+    presets = PRESETS if presets is None else presets
+    runs = []
+    for i, (name, scenario) in enumerate(presets.items()):
+        start = time.perf_counter()
+        result = scenario.run()
+        runs.append(Run(scenario, result, measure(scenario, result)))
+        state = "ok" if result.success else "LOST CONTROL"
+        say(
+            f"[{i + 1}/{len(presets)}] {name}: {state}, {result.message} "
+            f"({time.perf_counter() - start:.2f} s)"
+        )
+    return runs
+
+
+def reproduce(out_dir, *, progress=None) -> Path:
+    """Run every preset once and write the series, metrics, figures and report into
+    ``out_dir``; returns the path of report.md. ``progress`` gets one-line status messages."""
+    return write_outputs(out_dir, run_presets(progress=progress), progress=progress)
+
+
+__all__ = [
+    "CLAIMS",
+    "Claim",
+    "Run",
+    "Verdict",
+    "assess",
+    "diagnose_failure",
+    "judge_disturbance",
+    "judge_estimates",
+    "judge_initial",
+    "judge_initial_saturation",
+    "judge_precision",
+    "judge_saturation",
+    "judge_table2",
+    "judge_tracking",
+    "measure",
+    "render_report",
+    "reproduce",
+    "run_presets",
+    "write_outputs",
+]

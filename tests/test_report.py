@@ -1,0 +1,284 @@
+"""The reproduction report: the files it writes, its tables, the verdict logic and how a run
+that lost control is reported. One ``reproduce`` call serves the whole module."""
+
+import dataclasses
+import json
+import math
+import re
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from heli3dof import plots, report
+from heli3dof.engine import Limits
+from heli3dof.report import CAVEAT, FAILS, HOLDS
+from heli3dof.scenarios import PRESETS
+
+FIGURES = (
+    "fig3_reference.png",
+    "fig4_nominal.png",
+    "fig5_estimates.png",
+    "fig6_disturbances.png",
+    "fig7_mass.png",
+    "fig8_initial_conditions.png",
+    "fig10_sine.png",
+    "lyapunov_nominal.png",
+)
+SERIES_COLUMNS = (
+    "t", "eps", "psi", "theta", "deps", "dpsi", "dtheta", "eps_ref", "psi_ref",
+    "e_eps", "e_psi", "e_theta", "u1", "u2", "v1", "v2", "theta_star", "saturated",
+    "P_eps_J", "P_eps_G", "P_psi", "P_theta", "V", "V_weighted",
+)  # fmt: skip
+METRIC_COLUMNS = (
+    "experiment", "success", "message", "sigma_e", "sigma_c",
+    "sigma_e_eps", "sigma_e_psi", "sigma_e_theta",
+    "max_abs_e_eps", "max_abs_e_psi", "max_abs_e_theta",
+    "rms_e_eps", "rms_e_psi", "rms_e_theta",
+    "settling_eps", "settling_psi", "settling_theta", "saturation_fraction",
+    "P_eps_J_rel_error", "P_eps_G_rel_error", "P_psi_rel_error", "P_theta_rel_error",
+)  # fmt: skip
+VERDICT = r"(holds|holds with a caveat|does not hold)"
+
+
+@pytest.fixture(scope="module")
+def reproduced(tmp_path_factory):
+    out = tmp_path_factory.mktemp("reproduce")
+    messages = []
+    path = report.reproduce(out, progress=messages.append)
+    return out, path, messages
+
+
+@pytest.fixture(scope="module")
+def text(reproduced):
+    return reproduced[1].read_text()
+
+
+def summary(out, name):
+    return json.loads((out / f"{name}.json").read_text())
+
+
+# ----------------------------------------------------------------------------- files
+
+
+def test_reproduce_writes_every_file(reproduced):
+    out, path, messages = reproduced
+    assert path == out / "report.md" and path.is_file()
+    for name in PRESETS:
+        assert (out / f"{name}.csv").stat().st_size > 0
+        assert summary(out, name)["scenario"] == name
+    for figure in FIGURES:
+        data = (out / figure).read_bytes()
+        assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 10_000, figure
+    assert (out / "metrics.csv").is_file() and (out / "metrics.md").is_file()
+    assert not [p.name for p in out.iterdir() if p.name.startswith(".")], "temporary files left"
+    assert messages and all(isinstance(m, str) and "\n" not in m for m in messages)
+
+
+def test_series_have_one_row_per_sample(reproduced):
+    out = reproduced[0]
+    for name, scenario in PRESETS.items():
+        table = pd.read_csv(out / f"{name}.csv")
+        info = summary(out, name)
+        expected = (
+            round(scenario.duration * scenario.fs) + 1
+            if info["success"]
+            else round(info["t_fail"] * scenario.fs)
+        )
+        assert len(table) == expected, name
+        assert set(SERIES_COLUMNS) <= set(table.columns), name
+        assert np.allclose(np.diff(table["t"]), 1.0 / scenario.fs)
+        assert table["t"].iloc[0] == 0.0
+
+
+def test_metrics_csv_has_one_row_per_preset(reproduced):
+    out = reproduced[0]
+    table = pd.read_csv(out / "metrics.csv")
+    assert list(table["experiment"]) == list(PRESETS)
+    assert set(METRIC_COLUMNS) <= set(table.columns)
+    for _, row in table.iterrows():
+        info = summary(out, row["experiment"])
+        assert bool(row["success"]) is info["success"]
+        assert row["message"] == info["message"]
+        assert row["sigma_e"] == pytest.approx(info["metrics"]["sigma_e"], rel=1e-8)
+        assert row["sigma_c"] == pytest.approx(info["metrics"]["sigma_c"], rel=1e-8)
+        parts = sum(row[f"sigma_e_{a}"] for a in ("eps", "psi", "theta"))
+        assert row["sigma_e"] == pytest.approx(parts, rel=1e-8)
+    metrics_md = (out / "metrics.md").read_text()
+    for name in PRESETS:
+        assert f"| {name} |" in metrics_md
+
+
+# ----------------------------------------------------------------------------- report.md
+
+
+def test_report_gives_a_verdict_for_every_experiment(text):
+    for name in PRESETS:
+        assert re.search(rf"^\| {re.escape(name)} \|.*\| {VERDICT} \|$", text, re.M), name
+    claim_rows = re.findall(rf"^\| \d+ \| ([\w-]+) \|.*\| \*\*{VERDICT}\*\* \|$", text, re.M)
+    assert {name for name, _ in claim_rows} == set(PRESETS)
+
+
+def test_report_sections_and_provenance(reproduced, text):
+    out = reproduced[0]
+    assert "`heli3dof reproduce --out DIR`" in text
+    assert f"heli3dof {report.__version__}" in text
+    assert str(out) not in text, "the report should not depend on the output path"
+    for heading in (
+        "## 1. Claims of Section 4",
+        "## 2. Comparison with PID and adaptive SMC (Fig. 9, Table 2)",
+        "## 3. Interpretation choices",
+        "## 4. Lyapunov function (Theorem 1)",
+        "## 5. Metrics",
+    ):
+        assert heading in text
+    interpretation = text.split("## 3. Interpretation choices")[1].split("## 4.")[0]
+    for point in (
+        "sign of G", "| g |", "θ*′ and θ*″", "θ* when cos ε·v1 = 0", "S when v1 = 0",
+        "saturation ±20", "adaptation law in discrete time", "plant integration",
+        "reference amplitudes and times", "step disturbance of 1 rad",
+        "mass changed by a factor", "initial conditions", "sine references", "| σ_e |",
+        "PID and adaptive SMC",
+    ):  # fmt: skip
+        assert point in interpretation, point
+    assert "4.415 N" in interpretation  # hover thrust −G/L_a
+    for figure in FIGURES:
+        assert f"]({figure})" in text, figure
+    assert "0.05" in text and "1.4e+04" in text  # Table 2 beside ours
+
+
+def test_report_explains_runs_that_lost_control(reproduced, text):
+    out = reproduced[0]
+    lost = [name for name in PRESETS if not summary(out, name)["success"]]
+    section = text.split("### Runs that lost control")[1].split("###")[0]
+    if not lost:
+        assert "None" in section
+    for name in lost:
+        info = summary(out, name)
+        assert f"**{name}** lost control: {info['message']}" in section
+        assert re.search(rf"^\| {re.escape(name)} \|.*\| does not hold \|$", text, re.M)
+
+
+def test_constructed_lost_control_run_is_reported():
+    scenario = dataclasses.replace(PRESETS["nominal"], duration=3.0, limits=Limits(max_pitch=0.05))
+    result = scenario.run()
+    assert not result.success
+    run = report.Run(scenario, result, report.measure(scenario, result))
+    verdicts = report.assess({"nominal": run.measured})
+    assert verdicts and all(v.verdict == FAILS for _, v in verdicts)
+    assert all("lost control" in v.measured for _, v in verdicts)
+    text = report.render_report([run], {"nominal": "fig4_nominal.png"})
+    assert f"**nominal** lost control: {result.message}" in text
+    assert "![nominal: lost control](fig4_nominal.png)" in text
+    assert re.search(r"^\| nominal \|.*\| no \| does not hold \|$", text, re.M)
+    fig = plots.response_figure(result)
+    assert "LOST CONTROL" in fig._suptitle.get_text()
+
+
+# ----------------------------------------------------------------------------- verdicts
+
+
+def tracking(**changes):
+    m = {"success": True, "message": "completed", "final_abs_e": 0.004, "settling": 1.5}
+    m |= {"settling_eps": 0.0, "settling_psi": 1.5, "settling_theta": 0.8}
+    return m | changes
+
+
+def test_tracking_verdicts():
+    assert report.judge_tracking(tracking()).verdict == HOLDS
+    assert report.judge_tracking(tracking(settling_psi=math.inf)).verdict == CAVEAT
+    assert report.judge_tracking(tracking(final_abs_e=0.2)).verdict == FAILS
+    assert report.judge_tracking(tracking(final_abs_e=report.TOL)).verdict == FAILS
+    assert report.judge_tracking(tracking(final_abs_e=math.nan)).verdict == FAILS
+    lost = report.judge_tracking(tracking(success=False, message="roll left its bound"))
+    assert lost.verdict == FAILS and "roll left its bound" in lost.measured
+
+
+def test_estimate_verdicts():
+    def est(*values):
+        names = ("P_eps_J", "P_eps_G", "P_psi", "P_theta")
+        return {"success": True} | {f"{n}_rel_error": v for n, v in zip(names, values, strict=True)}
+
+    assert report.judge_estimates(est(0.01, 0.05, 0.02, 0.09)).verdict == HOLDS
+    assert report.judge_estimates(est(0.01, 0.3, 0.02, 0.09)).verdict == CAVEAT
+    assert report.judge_estimates(est(0.01, 0.05, 0.9, 0.09)).verdict == FAILS
+    assert report.judge_estimates({"success": True}).verdict == FAILS
+
+
+def test_disturbance_and_saturation_verdicts():
+    assert report.judge_disturbance(tracking(overshoot=0.05)).verdict == HOLDS
+    assert report.judge_disturbance(tracking(overshoot=0.5)).verdict == CAVEAT
+    assert report.judge_disturbance(tracking(settling_theta=math.inf)).verdict == CAVEAT
+    assert report.judge_disturbance(tracking(final_abs_e=0.5, overshoot=0.0)).verdict == FAILS
+    assert report.judge_disturbance(tracking(success=False, overshoot=0.0)).verdict == FAILS
+    assert report.judge_saturation({"success": True, "saturation_fraction": 0.1}).verdict == HOLDS
+    assert report.judge_saturation({"success": True, "saturation_fraction": 0.0}).verdict == FAILS
+
+
+def test_initial_condition_verdicts():
+    assert report.judge_initial(tracking()).verdict == HOLDS
+    assert report.judge_initial(tracking(settling=2.9 + report.IC_HORIZON)).verdict == CAVEAT
+    assert report.judge_initial(tracking(settling_eps=math.inf)).verdict == CAVEAT
+    assert report.judge_initial(tracking(final_abs_e=0.3)).verdict == FAILS
+
+    def sat(start, end):
+        return {"success": True, "saturation_start": start, "saturation_final": end}
+
+    assert report.judge_initial_saturation(sat(1.0, 0.0)).verdict == HOLDS
+    assert report.judge_initial_saturation(sat(1.0, 0.3)).verdict == CAVEAT
+    assert report.judge_initial_saturation(sat(1.0, 1.0)).verdict == FAILS
+    assert report.judge_initial_saturation(sat(0.0, 0.0)).verdict == FAILS
+
+
+def test_precision_and_table2_verdicts():
+    def late(value):
+        return {"success": True, "late_max_abs_e": value, "sigma_e": 0.01}
+
+    assert report.judge_precision(late(0.01)).verdict == HOLDS
+    assert report.judge_precision(late(0.03)).verdict == CAVEAT
+    assert report.judge_precision(late(0.2)).verdict == FAILS
+    assert report.judge_precision(late(math.nan)).verdict == FAILS
+    for ours, verdict in ((0.05, CAVEAT), (0.08, CAVEAT), (0.5, FAILS), (0.005, FAILS)):
+        m = {"success": True, "sigma_e": ours}
+        assert report.judge_table2(m, "sigma_e", 0.05).verdict == verdict, ours
+
+
+def test_reported_verdicts_follow_the_judges(reproduced, text):
+    """The claim table shows exactly what the judges say about the measured numbers."""
+    rows = re.findall(rf"^\| (\d+) \| ([\w-]+) \|.*\| \*\*{VERDICT}\*\* \|$", text, re.M)
+    assert len(rows) == len([c for c in report.CLAIMS if c.experiment in PRESETS])
+    table = pd.read_csv(reproduced[0] / "metrics.csv").set_index("experiment")
+    for (_, name, verdict), claim in zip(rows, report.CLAIMS, strict=True):
+        assert claim.experiment == name
+        if not table.loc[name, "success"]:
+            assert verdict == FAILS
+
+
+# ----------------------------------------------------------------------------- plots
+
+
+def test_plots_only_consume_results(monkeypatch):
+    from heli3dof import engine, scenarios
+
+    short = {n: dataclasses.replace(PRESETS[n], duration=2.0) for n in ("nominal", "mass-x2")}
+    results = {n: s.run() for n, s in short.items()}
+
+    def no_simulation(*args, **kwargs):
+        raise AssertionError("a plot ran a simulation")
+
+    monkeypatch.setattr(engine, "simulate", no_simulation)
+    monkeypatch.setattr(scenarios, "simulate", no_simulation)
+    nominal = results["nominal"]
+    figures = [
+        plots.response_figure(nominal, events=[1.0]),
+        plots.estimates_figure(nominal),
+        plots.reference_figure(nominal),
+        plots.mass_figure(results["mass-x2"], nominal),
+        plots.lyapunov_figure(nominal),
+    ]
+    for fig in figures:
+        fig.canvas.draw()
+        for ax in fig.axes:
+            assert ax.get_ylabel(), "every panel has a labelled axis"
+    letters = [ax.get_title(loc="left")[:3] for ax in figures[0].axes]
+    assert letters == ["(a)", "(b)", "(c)", "(d)", "(e)"]
