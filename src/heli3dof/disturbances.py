@@ -13,22 +13,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from .errors import ConfigError
+from .validate import choice, number
 
 STATE_AXES = ("eps", "psi", "theta", "deps", "dpsi", "dtheta")
 ANGLE_AXES = STATE_AXES[:3]
-
-
-def _axis(value: str, valid: tuple[str, ...]) -> int:
-    if value not in valid:
-        raise ConfigError(f"disturbance axis {value!r} is not valid; valid: {list(valid)}")
-    return valid.index(value)
-
-
-def _number(name: str, value, allow_inf=False) -> float:
-    ok = isinstance(value, int | float) and not isinstance(value, bool)
-    if not ok or math.isnan(value) or (math.isinf(value) and not allow_inf):
-        raise ConfigError(f"disturbance {name} must be a finite number, got {value!r}")
-    return float(value)
 
 
 @dataclass(frozen=True)
@@ -40,10 +28,9 @@ class StateJump:
     value: float
 
     def __post_init__(self):
-        _axis(self.axis, STATE_AXES)
-        if _number("time", self.time) < 0:
-            raise ConfigError(f"disturbance time must be >= 0, got {self.time!r}")
-        _number("value", self.value)
+        choice(self.axis, "disturbance axis", STATE_AXES)
+        object.__setattr__(self, "time", number(self.time, "disturbance time", nonneg=True))
+        object.__setattr__(self, "value", number(self.value, "disturbance value"))
 
 
 @dataclass(frozen=True)
@@ -54,10 +41,13 @@ class _Window:
     end: float = math.inf
 
     def __post_init__(self):
-        _axis(self.axis, ANGLE_AXES)
-        _number("value", self.value)
-        start, end = _number("start", self.start), _number("end", self.end, allow_inf=True)
-        if start < 0 or end <= start:
+        choice(self.axis, "disturbance axis", ANGLE_AXES)
+        object.__setattr__(self, "value", number(self.value, "disturbance value"))
+        start = number(self.start, "disturbance start", nonneg=True)
+        end = number(self.end, "disturbance end", allow_inf=True)
+        object.__setattr__(self, "start", start)
+        object.__setattr__(self, "end", end)
+        if end <= start:
             raise ConfigError(f"disturbance window needs 0 <= start < end, got {start}, {end}")
 
 

@@ -27,6 +27,7 @@ from .params import HeliParams
 from .plant import rk4_step
 from .references import Reference
 from .results import SimResult
+from .validate import number
 
 STATUS_MESSAGES = (
     "completed",
@@ -52,9 +53,8 @@ class Limits:
 
     def __post_init__(self):
         for name in ("max_roll", "max_pitch", "max_rate"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int | float) or not value > 0:
-                raise ConfigError(f"limits.{name} must be a number > 0, got {value!r}")
+            value = number(getattr(self, name), f"limits.{name}", positive=True, allow_inf=True)
+            object.__setattr__(self, name, value)
 
     def vector(self) -> np.ndarray:
         return np.array([self.max_roll, self.max_pitch, self.max_rate], float)
@@ -174,13 +174,27 @@ def _batch(
 
 
 def _check_timing(duration: float, fs: float, substeps: int) -> int:
-    if not (isinstance(fs, int | float) and fs > 0 and math.isfinite(fs)):
-        raise ConfigError(f"sample rate fs must be a positive number [Hz], got {fs!r}")
-    if not (isinstance(duration, int | float) and duration > 0 and math.isfinite(duration)):
-        raise ConfigError(f"duration must be a positive number [s], got {duration!r}")
+    """Number of samples of a run; ConfigError for invalid timing."""
+    fs = number(fs, "sample rate fs [Hz]", positive=True)
+    duration = number(duration, "duration [s]", positive=True)
     if isinstance(substeps, bool) or not isinstance(substeps, int) or substeps < 1:
         raise ConfigError(f"substeps must be an integer >= 1, got {substeps!r}")
     return int(round(duration * fs)) + 1
+
+
+def _check_x0(x0, runs: int | None = None) -> np.ndarray:
+    """Initial states as floats: (6,), or (runs, 6) when ``runs`` is given (broadcast)."""
+    x0 = np.asarray(x0, float)
+    shape = (6,) if runs is None else (runs, 6)
+    try:
+        x0 = np.broadcast_to(x0, shape).copy()
+    except ValueError:
+        raise ConfigError(
+            f"x0 must have shape {shape} [ε, ψ, θ, ε̇, ψ̇, θ̇], got {x0.shape}"
+        ) from None
+    if not np.all(np.isfinite(x0)):
+        raise ConfigError("x0 must be finite")
+    return x0
 
 
 def simulate(
@@ -204,9 +218,7 @@ def simulate(
     """
     n = _check_timing(duration, fs, substeps)
     dt = 1.0 / fs
-    x0 = np.asarray(x0, float)
-    if x0.shape != (6,) or not np.all(np.isfinite(x0)):
-        raise ConfigError(f"x0 must be 6 finite numbers [ε, ψ, θ, ε̇, ψ̇, θ̇], got {x0.tolist()}")
+    x0 = _check_x0(x0)
     t = np.arange(n) * dt
     ref = reference.sample(t)
     jumps, torques, offsets = disturbances.encode(dt)
@@ -287,7 +299,7 @@ def simulate_batch(
     dt = 1.0 / fs
     P = np.array([p.vector() for p in plants], float)
     N = P.shape[0]
-    X0 = np.broadcast_to(np.zeros(6) if x0 is None else np.asarray(x0, float), (N, 6)).copy()
+    X0 = _check_x0(np.zeros(6) if x0 is None else x0, N)
     configs = [controller] * N if controllers is None else list(controllers)
     if len(configs) != N or len({type(c) for c in configs}) != 1:
         raise ConfigError("controllers must be one configuration per plant, all of one type")

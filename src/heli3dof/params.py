@@ -6,12 +6,12 @@ All quantities are SI: masses in kg, lengths in m, inertias in kg mÂ², g in m/sÂ
 from __future__ import annotations
 
 import dataclasses
-import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from .errors import ConfigError
+from .validate import number
 
 #: Order of the plant vector handed to the compiled dynamics.
 PLANT_VECTOR = (
@@ -49,14 +49,10 @@ class HeliParams:
 
     def __post_init__(self):
         for field in dataclasses.fields(self):
-            value = getattr(self, field.name)
-            if isinstance(value, bool) or not isinstance(value, int | float):
-                raise ConfigError(f"plant parameter {field.name!r} must be a number, got {value!r}")
-            if not math.isfinite(value) or value <= 0:
-                raise ConfigError(
-                    f"plant parameter {field.name!r} must be finite and > 0, got {value!r}"
-                )
-            object.__setattr__(self, field.name, float(value))
+            value = number(
+                getattr(self, field.name), f"plant parameter {field.name!r}", positive=True
+            )
+            object.__setattr__(self, field.name, value)
 
     @property
     def G(self) -> float:

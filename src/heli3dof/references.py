@@ -7,22 +7,12 @@ an array (len(t), 6) with columns [ε*, ψ*, ε̇*, ψ̇*, ε̈*, ψ̈*].
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from .errors import ConfigError
-
-
-def _finite(name: str, value, *, positive=False, nonneg=False) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
-        raise ConfigError(f"{name} must be a finite number, got {value!r}")
-    if positive and value <= 0:
-        raise ConfigError(f"{name} must be > 0, got {value!r}")
-    if nonneg and value < 0:
-        raise ConfigError(f"{name} must be >= 0, got {value!r}")
-    return float(value)
+from .validate import number, number_tuple
 
 
 @dataclass(frozen=True)
@@ -36,10 +26,8 @@ class Steps:
     initial: float = 0.0
 
     def __post_init__(self):
-        times = tuple(
-            _finite(f"steps.times[{i}]", v, nonneg=True) for i, v in enumerate(self.times)
-        )
-        levels = tuple(_finite(f"steps.levels[{i}]", v) for i, v in enumerate(self.levels))
+        times = number_tuple(self.times, "steps.times", nonneg=True)
+        levels = number_tuple(self.levels, "steps.levels")
         if len(times) != len(levels):
             raise ConfigError(
                 f"steps.times and steps.levels must have equal lengths, got {len(times)} and "
@@ -49,8 +37,8 @@ class Steps:
             raise ConfigError(f"steps.times must be non-decreasing, got {list(times)}")
         object.__setattr__(self, "times", times)
         object.__setattr__(self, "levels", levels)
-        object.__setattr__(self, "omega_n", _finite("steps.omega_n", self.omega_n, positive=True))
-        object.__setattr__(self, "initial", _finite("steps.initial", self.initial))
+        object.__setattr__(self, "omega_n", number(self.omega_n, "steps.omega_n", positive=True))
+        object.__setattr__(self, "initial", number(self.initial, "steps.initial"))
 
     def sample(self, t: np.ndarray) -> np.ndarray:
         """(3, len(t)): value, first and second derivative."""
@@ -80,7 +68,7 @@ class Sine:
 
     def __post_init__(self):
         for name in ("amplitude", "frequency", "phase", "offset"):
-            value = _finite(f"sine.{name}", getattr(self, name), positive=name == "frequency")
+            value = number(getattr(self, name), f"sine.{name}", positive=name == "frequency")
             object.__setattr__(self, name, value)
 
     def sample(self, t: np.ndarray) -> np.ndarray:

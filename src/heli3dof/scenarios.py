@@ -9,20 +9,20 @@ naming the key and what is valid.
 from __future__ import annotations
 
 import dataclasses
-import math
 import tomllib
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
 from . import __version__
-from .controllers import CONTROLLERS, AdaptiveController
+from .controllers import AdaptiveController, make_controller
 from .disturbances import Disturbances, InputTorque, MeasurementOffset, StateJump
 from .engine import Limits, simulate
 from .errors import ConfigError
 from .params import PLANT_PRESETS, REGRESSOR_NAMES, HeliParams, plant_from
 from .references import Reference, Sine, Steps
 from .results import SimResult
+from .validate import number, number_tuple
 
 
 @dataclass(frozen=True)
@@ -56,7 +56,11 @@ class Scenario:
         meta = {
             "scenario": self.name,
             "controller": self.controller.name,
-            "controller_config": dataclasses.asdict(self.controller),
+            "controller_config": (
+                dataclasses.asdict(self.controller)
+                if dataclasses.is_dataclass(self.controller)
+                else repr(self.controller)
+            ),
             "plant": dataclasses.asdict(self.plant),
             "true_params": self.plant.regressor_params().tolist(),
             "param_names": list(REGRESSOR_NAMES),
@@ -128,36 +132,16 @@ def _keys(table: dict, where: str, allowed: set[str], required: set[str] = froze
         raise ConfigError(f"missing key(s) {missing} in {where}")
 
 
-def _number(value, where: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float):
-        raise ConfigError(f"{where} must be a number, got {value!r}")
-    return float(value)
-
-
-def _numbers(value, where: str, length: int | None = None) -> tuple[float, ...]:
-    if not isinstance(value, list):
-        raise ConfigError(f"{where} must be an array of numbers, got {value!r}")
-    if length is not None and len(value) != length:
-        raise ConfigError(f"{where} needs {length} numbers, got {len(value)}")
-    return tuple(_number(v, f"{where}[{i}]") for i, v in enumerate(value))
-
-
-def _build(cls: Callable, table: dict, where: str, *, convert: dict | None = None):
-    """Instantiate a dataclass from a table, naming ``where`` in every error."""
-    names = {f.name for f in dataclasses.fields(cls) if f.init}
-    _keys(table, where, names)
-    kwargs = {}
-    for key, value in table.items():
-        if convert and key in convert:
-            kwargs[key] = convert[key](value, f"{where}.{key}")
-        elif isinstance(value, list):
-            kwargs[key] = _numbers(value, f"{where}.{key}")
-        elif isinstance(value, str):
-            kwargs[key] = value
-        else:
-            kwargs[key] = _number(value, f"{where}.{key}")
+def _build(cls: Callable, table: dict, where: str):
+    """Instantiate a dataclass from a table (the class checks the values), naming ``where``."""
+    fields = [f for f in dataclasses.fields(cls) if f.init]
+    required = {
+        f.name for f in fields
+        if f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING
+    }  # fmt: skip
+    _keys(table, where, {f.name for f in fields}, required)
     try:
-        return cls(**kwargs)
+        return cls(**table)
     except ConfigError as exc:
         raise ConfigError(f"{where}: {exc}") from None
 
@@ -173,13 +157,13 @@ def _plant(table: dict, base: HeliParams) -> HeliParams:
             raise ConfigError(f"[plant].preset {name!r} is unknown; valid: {sorted(PLANT_PRESETS)}")
         plant = plant_from(name)
     factor = table.pop("mass_factor", None)
-    overrides = {k: _number(v, f"[plant].{k}") for k, v in table.items()}
+    overrides = {k: number(v, f"[plant].{k}") for k, v in table.items()}
     try:
         plant = dataclasses.replace(plant, **overrides)
         return (
             plant
             if factor is None
-            else plant.with_mass_factor(_number(factor, "[plant].mass_factor"))
+            else plant.with_mass_factor(number(factor, "[plant].mass_factor"))
         )
     except ConfigError as exc:
         raise ConfigError(f"[plant]: {exc}") from None
@@ -187,17 +171,11 @@ def _plant(table: dict, base: HeliParams) -> HeliParams:
 
 def _controller(table: dict, base):
     _keys(table, "[controller]", set(table))
-    table = dict(table)
-    name = table.pop("name", base.name)
-    if name not in CONTROLLERS:
-        raise ConfigError(f"[controller].name {name!r} is unknown; valid: {sorted(CONTROLLERS)}")
-    cls = CONTROLLERS[name]
-    start = dataclasses.asdict(base) if isinstance(base, cls) else {}
-    start = {
-        k: v for k, v in start.items() if k in {f.name for f in dataclasses.fields(cls) if f.init}
-    }
-    built = _build(cls, table, "[controller]")
-    return dataclasses.replace(cls(**start), **{k: getattr(built, k) for k in table})
+    gains = dict(table)
+    try:
+        return make_controller(gains.pop("name", base.name), base=base, **gains)
+    except ConfigError as exc:
+        raise ConfigError(f"[controller]: {exc}") from None
 
 
 def _reference(table: dict) -> Reference:
@@ -242,14 +220,14 @@ def from_dict(data: dict, *, default_name: str = "custom") -> Scenario:
     _keys(data, "the scenario file", TOP_KEYS)
     base = preset(data["base"]) if "base" in data else Scenario(default_name)
     changes: dict = {"name": data.get("name", default_name if "base" not in data else base.name)}
+    for key in ("name", "description"):
+        if key in data and not isinstance(data[key], str):
+            raise ConfigError(f"{key} must be a string, got {data[key]!r}")
     if "description" in data:
-        changes["description"] = str(data["description"])
+        changes["description"] = data["description"]
     for key in ("duration", "fs"):
         if key in data:
-            value = _number(data[key], key)
-            if not (value > 0 and math.isfinite(value)):
-                raise ConfigError(f"{key} must be > 0, got {value!r}")
-            changes[key] = value
+            changes[key] = number(data[key], key, positive=True)
     if "substeps" in data:
         if (
             isinstance(data["substeps"], bool)
@@ -259,7 +237,7 @@ def from_dict(data: dict, *, default_name: str = "custom") -> Scenario:
             raise ConfigError(f"substeps must be an integer >= 1, got {data['substeps']!r}")
         changes["substeps"] = data["substeps"]
     if "x0" in data:
-        changes["x0"] = _numbers(data["x0"], "x0", 6)
+        changes["x0"] = number_tuple(data["x0"], "x0", 6)
     if "plant" in data:
         changes["plant"] = _plant(data["plant"], base.plant)
     if "controller" in data:

@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numba import njit
 
-from ..errors import ConfigError
+from ..validate import choice, number, number_tuple
 from .autopilot import (
     SATURATIONS,
     THETA_DERIVATIVES,
@@ -89,12 +89,6 @@ def adaptive_step(cp, cs, y, r, sig):
     return u1, u2
 
 
-def _positive(name, values):
-    for v in values:
-        if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v) or v <= 0:
-            raise ConfigError(f"adaptive controller {name} must be finite and > 0, got {values!r}")
-
-
 @dataclass(frozen=True)
 class AdaptiveController(KernelController):
     """Paper's controller; defaults are the gains of Sec. 4.1.
@@ -119,25 +113,17 @@ class AdaptiveController(KernelController):
     signal_names = SIGNALS
 
     def __post_init__(self):
-        for key, n in (("eta", 3), ("K", 3), ("gamma", 4), ("p_hat0", 4)):
-            value = tuple(getattr(self, key))
-            if len(value) != n:
-                raise ConfigError(f"adaptive controller {key} needs {n} values, got {value!r}")
-            object.__setattr__(self, key, tuple(float(v) for v in value))
-        _positive("eta", self.eta)
-        _positive("K", self.K)
-        _positive("gamma", self.gamma)
-        _positive("limit", (self.limit,))
-        _positive("filter_bandwidth", (self.filter_bandwidth,))
-        if not all(math.isfinite(v) for v in self.p_hat0):
-            raise ConfigError(f"adaptive controller p_hat0 must be finite, got {self.p_hat0!r}")
-        if self.saturation not in SATURATIONS:
-            raise ConfigError(f"saturation {self.saturation!r} is not valid; valid: {SATURATIONS}")
-        if self.theta_derivative not in THETA_DERIVATIVES:
-            raise ConfigError(
-                f"theta_derivative {self.theta_derivative!r} is not valid; valid: "
-                f"{THETA_DERIVATIVES}"
+        for key, n, positive in (("eta", 3, True), ("K", 3, True), ("gamma", 4, True),
+                                 ("p_hat0", 4, False)):  # fmt: skip
+            value = number_tuple(
+                getattr(self, key), f"adaptive controller {key}", n, positive=positive
             )
+            object.__setattr__(self, key, value)
+        for key in ("limit", "filter_bandwidth"):
+            value = number(getattr(self, key), f"adaptive controller {key}", positive=True)
+            object.__setattr__(self, key, value)
+        choice(self.saturation, "saturation", SATURATIONS)
+        choice(self.theta_derivative, "theta_derivative", THETA_DERIVATIVES)
 
     def kernel(self, dt: float) -> tuple[int, np.ndarray, np.ndarray]:
         filt = command_filter_matrices(self.filter_bandwidth, dt)
