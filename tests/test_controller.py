@@ -187,15 +187,15 @@ def test_adaptation_law_one_forward_euler_step():
     s_index = [idx("s_eps"), idx("s_eps"), idx("s_psi"), idx("s_theta")]
     for yi, ri in zip(y, r, strict=True):
         state = c.init(DT)
-        p0 = state.memory[:4].copy()
+        p0 = c.estimates(state).copy()
         _, new, sig = c.step(0.0, yi, ri, state)
         ref = by_hand(yi, ri, c, P)
         expected = p0 - DT * np.array(c.gamma) * ref["regressor"] * sig[s_index]
-        np.testing.assert_allclose(new.memory[:4], expected, rtol=1e-12, atol=1e-15)
+        np.testing.assert_allclose(c.estimates(new), expected, rtol=1e-12, atol=1e-15)
         np.testing.assert_array_equal(sig[idx("P_eps_J") : idx("P_theta") + 1], p0)
-        np.testing.assert_array_equal(state.memory[:4], p0)  # the input state is not mutated
+        np.testing.assert_array_equal(c.estimates(state), p0)  # the input state is not mutated
         _, _, sig2 = c.step(DT, yi, ri, new)
-        np.testing.assert_array_equal(sig2[idx("P_eps_J") : idx("P_theta") + 1], new.memory[:4])
+        np.testing.assert_array_equal(sig2[idx("P_eps_J") : idx("P_theta") + 1], c.estimates(new))
 
 
 def test_step_is_a_pure_function_of_its_state():

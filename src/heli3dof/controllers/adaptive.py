@@ -19,16 +19,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from numba import njit
 
-from ..validate import choice, number, number_tuple
-from .autopilot import (
-    SATURATIONS,
-    THETA_DERIVATIVES,
-    clip,
-    command_filter_matrices,
-    pitch_command,
-    thrust_and_pitch,
-)
-from .base import KernelController
+from .autopilot import AUTOPILOT_SIZE, MEMORY_SIZE, limit_u2, realise
+from .base import AutopilotController
 
 KIND = 0
 SIGNALS = (
@@ -36,10 +28,10 @@ SIGNALS = (
     "theta_cmd", "dtheta_cmd", "ddtheta_cmd", "s_eps", "s_psi", "s_theta",
     "P_eps_J", "P_eps_G", "P_psi", "P_theta",
 )  # fmt: skip
-# Layout of the parameter vector ``cp``.
-_ETA, _K, _GAMMA, _LIMIT, _SAT, _DERIV, _DT, _FILT = 0, 3, 6, 10, 11, 12, 13, 14
-# Layout of the state vector ``cs``: P̂ (4), then the pitch-command memory (5).
-_PHAT, _MEM = 0, 4
+# Layout of the parameter vector ``cp`` after the autopilot block, and of the state ``cs``:
+# the pitch-command memory, then P̂ (4).
+_ETA, _K, _GAMMA = AUTOPILOT_SIZE, AUTOPILOT_SIZE + 3, AUTOPILOT_SIZE + 6
+_PHAT = MEMORY_SIZE
 
 
 @njit(cache=True)
@@ -47,7 +39,7 @@ def adaptive_step(cp, cs, y, r, sig):
     """One sample of the controller: returns (u1, u2), updates ``cs`` and writes ``sig``."""
     eps, psi, theta, d_eps, d_psi, d_theta = y[0], y[1], y[2], y[3], y[4], y[5]
     eta_e, eta_p, eta_t = cp[_ETA], cp[_ETA + 1], cp[_ETA + 2]
-    limit, sat_mode, dt = cp[_LIMIT], cp[_SAT], cp[_DT]
+    dt = cp[3]
     # Reference model (7) for roll and yaw.
     e_e, de_e = eps - r[0], d_eps - r[2]
     e_p, de_p = psi - r[1], d_psi - r[3]
@@ -56,26 +48,15 @@ def adaptive_step(cp, cs, y, r, sig):
     dd_eps_r = r[4] - eta_e * de_e
     dd_psi_r = r[5] - eta_p * de_p
     reg_g = -math.cos(eps)
-    # Control law (11a, 11b).
+    # Control law (11a, 11b), then saturation, Eqs. 5-6 and the pitch command.
     v1 = dd_eps_r * cs[_PHAT] + reg_g * cs[_PHAT + 1] - cp[_K] * s_e
     v2 = dd_psi_r * cs[_PHAT + 2] - cp[_K + 1] * s_p
-    sat = 0.0
-    if sat_mode == 0.0:
-        v1, f1 = clip(v1, limit)
-        v2, f2 = clip(v2, limit)
-        sat = max(f1, f2)
-    u1, theta_star = thrust_and_pitch(v1, v2, eps)
-    if sat_mode == 1.0:
-        u1, sat = clip(u1, limit)
+    v1, v2, u1, theta_star, th_c, dth_c, ddth_c, sat = realise(cp, cs[:MEMORY_SIZE], v1, v2, eps)
     # Pitch loop on θ* (7c, 9c, 11c).
-    th_c, dth_c, ddth_c = pitch_command(cp[_DERIV], theta_star, dt, cp[_FILT:], cs[_MEM:])
     e_t, de_t = theta - th_c, d_theta - dth_c
     s_t = de_t + eta_t * e_t
     dd_theta_r = ddth_c - eta_t * de_t
-    u2 = dd_theta_r * cs[_PHAT + 3] - cp[_K + 2] * s_t
-    if sat_mode != 2.0:
-        u2, f3 = clip(u2, limit)
-        sat = max(sat, f3)
+    u2, sat = limit_u2(cp, dd_theta_r * cs[_PHAT + 3] - cp[_K + 2] * s_t, sat)
     sig[0], sig[1], sig[2], sig[3] = v1, v2, theta_star, sat
     sig[4], sig[5], sig[6] = th_c, dth_c, ddth_c
     sig[7], sig[8], sig[9] = s_e, s_p, s_t
@@ -90,56 +71,33 @@ def adaptive_step(cp, cs, y, r, sig):
 
 
 @dataclass(frozen=True)
-class AdaptiveController(KernelController):
+class AdaptiveController(AutopilotController):
     """Paper's controller; defaults are the gains of Sec. 4.1.
 
-    eta, K: per axis (ε, ψ, θ) [1/s and N s/rad-like gains]; gamma: adaptation gains for
-    (P_ε,J, P_ε,G, P_ψ, P_θ); limit: saturation level [N]; saturation: where it acts
-    (``SATURATIONS``); theta_derivative: θ* derivative method (``THETA_DERIVATIVES``);
-    filter_bandwidth: command filter ω [rad/s]; p_hat0: initial estimates (Eq. 10 order).
+    eta: reference-model bandwidths per axis (ε, ψ, θ) [1/s]; K: feedback gains per axis;
+    gamma: adaptation gains for (P_ε,J, P_ε,G, P_ψ, P_θ); p_hat0: initial estimates (Eq. 10
+    order); the autopilot options (limit, saturation, θ* derivative) are documented in
+    ``AutopilotController``.
     """
 
     eta: tuple[float, float, float] = (40.0, 12.0, 16.0)
     K: tuple[float, float, float] = (25.0, 2.5, 3.0)
     gamma: tuple[float, float, float, float] = (4.5e-2, 0.3, 8e-3, 5e-2)
-    limit: float = 20.0
-    saturation: str = "virtual"
-    theta_derivative: str = "difference"
-    filter_bandwidth: float = 50.0
     p_hat0: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
     name: str = field(default="adaptive", init=False)
 
     kind = KIND
     signal_names = SIGNALS
-
-    def __post_init__(self):
-        for key, n, positive in (("eta", 3, True), ("K", 3, True), ("gamma", 4, True),
-                                 ("p_hat0", 4, False)):  # fmt: skip
-            value = number_tuple(
-                getattr(self, key), f"adaptive controller {key}", n, positive=positive
-            )
-            object.__setattr__(self, key, value)
-        for key in ("limit", "filter_bandwidth"):
-            value = number(getattr(self, key), f"adaptive controller {key}", positive=True)
-            object.__setattr__(self, key, value)
-        choice(self.saturation, "saturation", SATURATIONS)
-        choice(self.theta_derivative, "theta_derivative", THETA_DERIVATIVES)
+    gain_shapes = (("eta", 3, True), ("K", 3, True), ("gamma", 4, True), ("p_hat0", 4, False))
 
     def kernel(self, dt: float) -> tuple[int, np.ndarray, np.ndarray]:
-        filt = command_filter_matrices(self.filter_bandwidth, dt)
-        cp = np.concatenate(
-            [
-                self.eta,
-                self.K,
-                self.gamma,
-                [self.limit, SATURATIONS.index(self.saturation)],
-                [THETA_DERIVATIVES.index(self.theta_derivative), dt],
-                filt,
-                [self.filter_bandwidth],
-            ]
-        )
-        cs = np.concatenate([self.p_hat0, np.zeros(5)])
-        return KIND, cp, cs
+        cp = np.concatenate([self.autopilot_vector(dt), self.eta, self.K, self.gamma])
+        return KIND, cp, np.concatenate([np.zeros(MEMORY_SIZE), self.p_hat0])
+
+    @staticmethod
+    def estimates(state) -> np.ndarray:
+        """P̂ (Eq. 10 order) held in a controller state from ``init``/``step``."""
+        return state.memory[_PHAT : _PHAT + 4]
 
     def lyapunov(self, signals: dict, true_params) -> dict[str, np.ndarray]:
         """Lyapunov functions of Theorem 1 along a run, from the recorded s and P̂.

@@ -77,3 +77,44 @@ def pitch_command(method, theta_star, dt, filt, mem):
         mem[4] = filt[2] * pos + filt[3] * vel + filt[5] * theta_star
         return pos, vel, accel
     return theta_star, 0.0, 0.0
+
+
+#: Every built-in controller's parameter vector starts with this block:
+#: [limit, saturation index, θ* derivative index, dt, filter (6), filter bandwidth].
+AUTOPILOT_SIZE = 11
+#: Its state vector starts with the pitch-command memory of ``pitch_command``.
+MEMORY_SIZE = 5
+
+
+def autopilot_vector(limit, saturation, theta_derivative, filter_bandwidth, dt) -> np.ndarray:
+    """The autopilot block of a parameter vector (see ``AUTOPILOT_SIZE``)."""
+    head = [limit, SATURATIONS.index(saturation), THETA_DERIVATIVES.index(theta_derivative), dt]
+    return np.concatenate([head, command_filter_matrices(filter_bandwidth, dt), [filter_bandwidth]])
+
+
+@njit(cache=True)
+def realise(cp, memory, v1, v2, eps):
+    """Saturation, Eqs. 5–6 and the pitch command for the virtual inputs (v1, v2).
+
+    Returns (v1, v2, u1, θ*, θ_c, θ̇_c, θ̈_c, saturated) with v1, v2 as applied.
+    """
+    limit, mode = cp[0], cp[1]
+    sat = 0.0
+    if mode == 0.0:
+        v1, f1 = clip(v1, limit)
+        v2, f2 = clip(v2, limit)
+        sat = max(f1, f2)
+    u1, theta_star = thrust_and_pitch(v1, v2, eps)
+    if mode == 1.0:
+        u1, sat = clip(u1, limit)
+    th_c, dth_c, ddth_c = pitch_command(cp[2], theta_star, cp[3], cp[4:AUTOPILOT_SIZE], memory)
+    return v1, v2, u1, theta_star, th_c, dth_c, ddth_c, sat
+
+
+@njit(cache=True)
+def limit_u2(cp, u2, sat):
+    """u2 clipped unless saturation is 'none'; returns (u2, saturated)."""
+    if cp[1] != 2.0:
+        u2, f = clip(u2, cp[0])
+        sat = max(sat, f)
+    return u2, sat

@@ -13,8 +13,12 @@ run them in its compiled loop; their Python ``step`` calls the very same compile
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
+
+from ..validate import choice, number, number_tuple
+from .autopilot import SATURATIONS, THETA_DERIVATIVES, autopilot_vector
 
 COMMON_SIGNALS = ("v1", "v2", "theta_star", "saturated")
 
@@ -49,3 +53,38 @@ class KernelController:
             self.kind, state.params, memory, np.asarray(y, float), np.asarray(ref, float), signals
         )
         return np.array(u), KernelState(state.params, memory), signals
+
+
+@dataclass(frozen=True)
+class AutopilotController(KernelController):
+    """Options shared by the controllers that act through the autopilot (Eqs. 5–6).
+
+    limit: saturation level [N]; saturation: where it acts (``SATURATIONS``);
+    theta_derivative: θ* derivative method (``THETA_DERIVATIVES``); filter_bandwidth:
+    command filter ω [rad/s]. Subclasses list their gains in ``gain_shapes``.
+    """
+
+    limit: float = 20.0
+    saturation: str = "virtual"
+    theta_derivative: str = "difference"
+    filter_bandwidth: float = 50.0
+
+    #: (gain name, number of values, must be positive) for ``__post_init__`` to check.
+    gain_shapes: ClassVar[tuple] = ()
+
+    def __post_init__(self):
+        label = f"{self.name} controller"
+        for key, n, positive in self.gain_shapes:
+            value = number_tuple(getattr(self, key), f"{label} {key}", n, positive=positive)
+            object.__setattr__(self, key, value)
+        for key in ("limit", "filter_bandwidth"):
+            object.__setattr__(
+                self, key, number(getattr(self, key), f"{label} {key}", positive=True)
+            )
+        choice(self.saturation, "saturation", SATURATIONS)
+        choice(self.theta_derivative, "theta_derivative", THETA_DERIVATIVES)
+
+    def autopilot_vector(self, dt: float) -> np.ndarray:
+        return autopilot_vector(
+            self.limit, self.saturation, self.theta_derivative, self.filter_bandwidth, dt
+        )
