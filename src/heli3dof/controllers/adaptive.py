@@ -88,7 +88,9 @@ class AdaptiveController(AutopilotController):
 
     kind = KIND
     signal_names = SIGNALS
-    gain_shapes = (("eta", 3, True), ("K", 3, True), ("gamma", 4, True), ("p_hat0", 4, False))
+    gain_shapes = (
+        ("eta", 3, "positive"), ("K", 3, "positive"), ("gamma", 4, "positive"), ("p_hat0", 4, None)
+    )  # fmt: skip
 
     def kernel(self, dt: float) -> tuple[int, np.ndarray, np.ndarray]:
         cp = np.concatenate([self.autopilot_vector(dt), self.eta, self.K, self.gamma])

@@ -69,13 +69,14 @@ class AutopilotController(KernelController):
     theta_derivative: str = "difference"
     filter_bandwidth: float = 50.0
 
-    #: (gain name, number of values, must be positive) for ``__post_init__`` to check.
+    #: (gain name, number of values, "positive" | "nonneg" | None) for ``__post_init__``.
     gain_shapes: ClassVar[tuple] = ()
 
     def __post_init__(self):
         label = f"{self.name} controller"
-        for key, n, positive in self.gain_shapes:
-            value = number_tuple(getattr(self, key), f"{label} {key}", n, positive=positive)
+        for key, n, sign in self.gain_shapes:
+            checks = {sign: True} if sign else {}
+            value = number_tuple(getattr(self, key), f"{label} {key}", n, **checks)
             object.__setattr__(self, key, value)
         for key in ("limit", "filter_bandwidth"):
             object.__setattr__(

@@ -1,0 +1,96 @@
+"""PID baseline through the same autopilot (ours: the paper gives no PID equations).
+
+Per axis • with error e = • − •* (θ* from Eq. 6 for the pitch loop):
+    v1 = −K_p e_ε − K_i ∫e_ε − K_d d_ε,   v2 = … ψ …,   u2 = … θ − θ_c …
+where d = •̇ (derivative on the measurement, the default: no kick at reference steps) or
+d = ė (derivative on the error). Default gains (ours, documented in the report):
+- roll K_p = K_ε η_ε = 1000, the paper's feedback part, with K_i = 1000 (integral time
+  1 s: the integrator must build the hover thrust the adaptive controller learns as P̂_ε,2);
+- yaw K_p = 20, K_i = 4 (5 s); pitch K_p = 100, no integrator (Eq. 1c has no steady load);
+- derivative times K_d/K_p of 0.1 s (roll, pitch) and 0.5 s (yaw).
+Yaw and pitch gains were picked from a grid (yaw 5–30, pitch 20–100) with roll fixed, as a
+design that keeps control in all six paper presets; the pitch loop (√(100 L_h/J_θ) ≈ 19
+rad/s) is then well above the yaw loop (√(20 L_a/J_ψ) ≈ 3.6 rad/s). Anti-windup by
+conditional integration: an axis's integrator holds while its output is clipped and the
+error would drive it further into the limit.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from numba import njit
+
+from ..validate import choice
+from .autopilot import AUTOPILOT_SIZE, MEMORY_SIZE, limit_u2, realise
+from .base import AutopilotController
+
+KIND = 1
+SIGNALS = ("v1", "v2", "theta_star", "saturated", "theta_cmd", "int_eps", "int_psi", "int_theta")
+DERIVATIVES = ("measurement", "error")
+_KP, _KI, _KD, _DMODE = AUTOPILOT_SIZE, AUTOPILOT_SIZE + 3, AUTOPILOT_SIZE + 6, AUTOPILOT_SIZE + 9
+_INT = MEMORY_SIZE
+
+
+@njit(cache=True)
+def _pid(cp, cs, axis, e, rate, rate_ref):
+    d = rate if cp[_DMODE] == 0.0 else rate - rate_ref
+    return -cp[_KP + axis] * e - cp[_KI + axis] * cs[_INT + axis] - cp[_KD + axis] * d
+
+
+@njit(cache=True)
+def _integrate(cs, axis, e, raw, applied, dt):
+    """Conditional integration: hold while clipped and integrating would push further."""
+    pushes_further = raw != applied and (-e) * raw > 0.0
+    if not pushes_further:
+        cs[_INT + axis] += e * dt
+
+
+@njit(cache=True)
+def pid_step(cp, cs, y, r, sig):
+    """One sample of the PID autopilot: returns (u1, u2), updates ``cs``, writes ``sig``."""
+    dt = cp[3]
+    e_e, e_p = y[0] - r[0], y[1] - r[1]
+    raw1 = _pid(cp, cs, 0, e_e, y[3], r[2])
+    raw2 = _pid(cp, cs, 1, e_p, y[4], r[3])
+    v1, v2, u1, theta_star, th_c, dth_c, _, sat = realise(cp, cs[:MEMORY_SIZE], raw1, raw2, y[0])
+    e_t = y[2] - th_c
+    raw_u2 = _pid(cp, cs, 2, e_t, y[5], dth_c)
+    u2, sat = limit_u2(cp, raw_u2, sat)
+    sig[0], sig[1], sig[2], sig[3], sig[4] = v1, v2, theta_star, sat, th_c
+    for i in range(3):
+        sig[5 + i] = cs[_INT + i]
+    _integrate(cs, 0, e_e, raw1, v1, dt)
+    _integrate(cs, 1, e_p, raw2, v2, dt)
+    _integrate(cs, 2, e_t, raw_u2, u2, dt)
+    return u1, u2
+
+
+@dataclass(frozen=True)
+class PIDController(AutopilotController):
+    """PID per axis through the autopilot; gains per axis (ε, ψ, θ).
+
+    kp [N/rad], ki [N/(rad s)], kd [N s/rad]; derivative: "measurement" or "error".
+    """
+
+    kp: tuple[float, float, float] = (1000.0, 20.0, 100.0)
+    ki: tuple[float, float, float] = (1000.0, 4.0, 0.0)
+    kd: tuple[float, float, float] = (100.0, 10.0, 10.0)
+    derivative: str = "measurement"
+    name: str = field(default="pid", init=False)
+
+    kind = KIND
+    signal_names = SIGNALS
+    gain_shapes = (("kp", 3, "nonneg"), ("ki", 3, "nonneg"), ("kd", 3, "nonneg"))
+
+    def __post_init__(self):
+        super().__post_init__()
+        choice(self.derivative, "pid derivative", DERIVATIVES)
+
+    def kernel(self, dt: float) -> tuple[int, np.ndarray, np.ndarray]:
+        cp = np.concatenate(
+            [self.autopilot_vector(dt), self.kp, self.ki, self.kd,
+             [DERIVATIVES.index(self.derivative)]]
+        )  # fmt: skip
+        return KIND, cp, np.zeros(MEMORY_SIZE + 3)

@@ -1,0 +1,110 @@
+"""Adaptive sliding-mode baseline through the same autopilot.
+
+The paper compares with the adaptive SMC of Li et al. (2015b) but gives neither its
+equations nor its gains; this law is ours, built on the same surfaces as the paper's
+controller. Per axis • (θ against the pitch command θ_c of θ*):
+    s = ė + λ e,   v = −K s − k̂ σ(s),   dk̂/dt = γ · max(|s| − δ, 0),   0 ≤ k̂ ≤ k_max
+with σ(s) = sgn(s) ("sign", the discontinuous law whose chattering Fig. 9a shows) or
+σ(s) = sat(s/Φ) ("boundary", a boundary layer of width Φ). k̂ adapts the switching gain
+to the unknown gravity and coupling terms; δ is a dead zone that stops drift.
+Default gains: the paper's surfaces and feedback (λ = η, K) except a slower yaw surface
+(λ_ψ = 3); the switching gains are bounded by k_max = (10, 1, 2) N, which was picked from
+a small grid (λ_ε ∈ {5, 10, 40}, λ_ψ ∈ {1, 3, 12}, k_max,ψ ∈ {1, 5}, k_max,θ ∈ {0.5, 2})
+as the best σ_e among the boundary-layer designs that keep control in all six presets.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+
+from ..validate import choice
+from .autopilot import AUTOPILOT_SIZE, MEMORY_SIZE, limit_u2, realise
+from .base import AutopilotController
+
+KIND = 2
+SIGNALS = ("v1", "v2", "theta_star", "saturated", "theta_cmd", "s_eps", "s_psi", "s_theta",
+           "k_eps", "k_psi", "k_theta")  # fmt: skip
+SWITCHINGS = ("sign", "boundary")
+_LAM, _K, _GAMMA, _KMAX, _PHI, _DEAD, _MODE = (AUTOPILOT_SIZE + 3 * i for i in range(7))
+_GAIN = MEMORY_SIZE
+
+
+@njit(cache=True)
+def _switch(cp, axis, s):
+    if cp[_MODE] == 0.0:
+        return 0.0 if s == 0.0 else math.copysign(1.0, s)
+    return min(1.0, max(-1.0, s / cp[_PHI + axis]))
+
+
+@njit(cache=True)
+def _law(cp, cs, axis, s):
+    return -cp[_K + axis] * s - cs[_GAIN + axis] * _switch(cp, axis, s)
+
+
+@njit(cache=True)
+def _adapt(cp, cs, axis, s, dt):
+    k = cs[_GAIN + axis] + dt * cp[_GAMMA + axis] * max(abs(s) - cp[_DEAD + axis], 0.0)
+    cs[_GAIN + axis] = min(k, cp[_KMAX + axis])
+
+
+@njit(cache=True)
+def smc_step(cp, cs, y, r, sig):
+    """One sample of the adaptive SMC autopilot: returns (u1, u2), updates ``cs``."""
+    dt = cp[3]
+    s_e = (y[3] - r[2]) + cp[_LAM] * (y[0] - r[0])
+    s_p = (y[4] - r[3]) + cp[_LAM + 1] * (y[1] - r[1])
+    v1, v2 = _law(cp, cs, 0, s_e), _law(cp, cs, 1, s_p)
+    v1, v2, u1, theta_star, th_c, dth_c, _, sat = realise(cp, cs[:MEMORY_SIZE], v1, v2, y[0])
+    s_t = (y[5] - dth_c) + cp[_LAM + 2] * (y[2] - th_c)
+    u2, sat = limit_u2(cp, _law(cp, cs, 2, s_t), sat)
+    sig[0], sig[1], sig[2], sig[3], sig[4] = v1, v2, theta_star, sat, th_c
+    sig[5], sig[6], sig[7] = s_e, s_p, s_t
+    for i in range(3):
+        sig[8 + i] = cs[_GAIN + i]
+    _adapt(cp, cs, 0, s_e, dt)
+    _adapt(cp, cs, 1, s_p, dt)
+    _adapt(cp, cs, 2, s_t, dt)
+    return u1, u2
+
+
+@dataclass(frozen=True)
+class SMCController(AutopilotController):
+    """Adaptive sliding-mode control per axis (ε, ψ, θ); see the module docstring.
+
+    lam: surface slopes [1/s]; K: linear gains; gamma: adaptation rates of k̂;
+    k_max: bounds of k̂ [N]; phi: boundary-layer widths [rad/s]; dead_zone: δ [rad/s];
+    switching: "sign" or "boundary". ``name`` is "smc" or "smc-boundary".
+    """
+
+    lam: tuple[float, float, float] = (40.0, 3.0, 16.0)
+    K: tuple[float, float, float] = (25.0, 2.5, 3.0)
+    gamma: tuple[float, float, float] = (20.0, 5.0, 5.0)
+    k_max: tuple[float, float, float] = (10.0, 1.0, 2.0)
+    phi: tuple[float, float, float] = (0.2, 0.2, 0.2)
+    dead_zone: tuple[float, float, float] = (0.01, 0.01, 0.01)
+    switching: str = "sign"
+
+    kind = KIND
+    signal_names = SIGNALS
+    gain_shapes = (
+        ("lam", 3, "positive"), ("K", 3, "nonneg"), ("gamma", 3, "nonneg"),
+        ("k_max", 3, "nonneg"), ("phi", 3, "positive"), ("dead_zone", 3, "nonneg"),
+    )  # fmt: skip
+
+    @property
+    def name(self) -> str:
+        return "smc" if self.switching == "sign" else "smc-boundary"
+
+    def __post_init__(self):
+        choice(self.switching, "smc switching", SWITCHINGS)
+        super().__post_init__()
+
+    def kernel(self, dt: float) -> tuple[int, np.ndarray, np.ndarray]:
+        gains = (self.lam, self.K, self.gamma, self.k_max, self.phi, self.dead_zone)
+        mode = [float(SWITCHINGS.index(self.switching))] * 3
+        cp = np.concatenate([self.autopilot_vector(dt), *gains, mode])
+        return KIND, cp, np.zeros(MEMORY_SIZE + 3)
