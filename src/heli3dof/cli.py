@@ -56,6 +56,34 @@ def _run(args) -> int:
     return 0
 
 
+def _compare(args) -> int:
+    from .compare import DEFAULT_CONTROLLERS, run_comparison, write_comparison
+    from .controllers import CONTROLLERS
+    from .errors import ConfigError
+    from .scenarios import resolve
+
+    names = (
+        DEFAULT_CONTROLLERS
+        if args.controllers is None
+        else tuple(n.strip() for n in args.controllers.split(",") if n.strip())
+    )
+    unknown = [n for n in names if n not in CONTROLLERS]
+    if unknown or not names:
+        raise ConfigError(f"unknown controller(s) {unknown}; valid: {sorted(CONTROLLERS)}")
+    scenarios = [resolve(s) for s in (args.scenarios or ["nominal"])]
+    comparison = run_comparison(scenarios, names)
+    files = [str(p) for p in write_comparison(comparison, args.out)] if args.out else []
+    if args.json:
+        print(json.dumps(_jsonable({"rows": comparison.rows, "files": files})))
+    else:
+        from .compare import table_markdown
+
+        print(table_markdown(comparison.rows), end="")
+        for f in files:
+            print(f"wrote {f}")
+    return 0
+
+
 def _reproduce(args) -> int:
     from .report import reproduce
 
@@ -76,6 +104,12 @@ def parser() -> argparse.ArgumentParser:
     run.add_argument("--out", metavar="DIR", help="write the time series (CSV) and summary (JSON)")
     run.add_argument("--json", action="store_true", help="print one JSON object")
     run.set_defaults(func=_run)
+    cmp = sub.add_parser("compare", help="run several controllers side by side (Fig. 9)")
+    cmp.add_argument("scenarios", nargs="*", metavar="SCENARIO", help="presets or files (nominal)")
+    cmp.add_argument("--controllers", metavar="A,B,C", help="comma-separated (all built-in)")
+    cmp.add_argument("--out", metavar="DIR", help="write compare.csv, compare.md and figures")
+    cmp.add_argument("--json", action="store_true", help="print one JSON object")
+    cmp.set_defaults(func=_compare)
     rep = sub.add_parser("reproduce", help="run every experiment of Sec. 4 and write the report")
     rep.add_argument("--out", metavar="DIR", default="results", help="output folder (results/)")
     rep.set_defaults(func=_reproduce)

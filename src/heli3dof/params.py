@@ -92,7 +92,32 @@ class HeliParams:
         return dataclasses.replace(self, **scaled)
 
 
-PLANT_PRESETS: dict[str, HeliParams] = {"paper": HeliParams()}
+def quanser_params(
+    m_h: float = 1.15,
+    m_w: float = 1.87,
+    L_a: float = 0.6604,
+    L_w: float = 0.4699,
+    L_h: float = 0.1778,
+    g: float = 9.81,
+) -> HeliParams:
+    """Quanser 3-DOF Helicopter as in its lab manual's model (setup_heli_3d_configuration):
+    body mass m_h split into two rotor assemblies at ±L_h, point masses on massless arms
+    (L_a = 26 in, L_w = 18.5 in, L_h = 7 in), hence
+    J_ε = m_w L_w² + m_h L_a², J_ψ = m_w L_w² + m_h (L_a² + L_h²), J_θ = m_h L_h².
+    Its thrust constant is ``QUANSER_THRUST_CONSTANT`` (per motor, from voltage).
+    """
+    return HeliParams(
+        M_h=m_h, M_w=m_w, L_a=L_a, L_w=L_w, L_h=L_h, g=g,
+        J_eps=m_w * L_w**2 + m_h * L_a**2,
+        J_psi=m_w * L_w**2 + m_h * (L_a**2 + L_h**2),
+        J_theta=m_h * L_h**2,
+    )  # fmt: skip
+
+
+#: Quanser propeller force-thrust constant K_f [N/V] (F = K_f · V per motor).
+QUANSER_THRUST_CONSTANT = 0.1188
+
+PLANT_PRESETS: dict[str, HeliParams] = {"paper": HeliParams(), "quanser": quanser_params()}
 
 
 def plant_from(preset: str = "paper", **overrides) -> HeliParams:

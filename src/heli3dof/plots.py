@@ -331,3 +331,23 @@ __all__ = [
     "response_figure",
     "save_png",
 ]
+
+
+def comparison_figure(results: dict[str, SimResult], *, title: str | None = None) -> Figure:
+    """Fig. 9: one row per controller, its tracking errors (left) and controls (right)."""
+    n = len(results)
+    fig = _figure(12.0, 2.4 * n + 0.8)
+    axes = fig.subplots(n, 2, sharex=True, squeeze=False)
+    for row, (name, result) in enumerate(results.items()):
+        ax_e, ax_u = axes[row]
+        _plot_errors(ax_e, result)
+        _panel(ax_e, "abcdefghijklmnopqrstuvwxyz"[2 * row], f"{name}: tracking errors")
+        _plot_controls(ax_u, result)
+        _panel(ax_u, "abcdefghijklmnopqrstuvwxyz"[2 * row + 1], f"{name}: control signals")
+        for ax in (ax_e, ax_u):
+            _time_axis(ax, result, label=row == n - 1, legend_fail=ax is ax_e)
+            _legend(ax, ncol=2, loc="upper right")
+        if not result.success:
+            ax_e.set_title(f"LOST CONTROL: {result.message}", loc="right", color=FAIL_COLOUR)
+    fig.suptitle(f"controller comparison: {title}" if title else "controller comparison")
+    return fig

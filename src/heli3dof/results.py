@@ -49,13 +49,16 @@ class SimResult:
         )
 
     def metrics(self, events=(), tol: float = 0.02) -> dict[str, float]:
-        """σ_e, σ_c (Eq. 15) and their parts, max |e|, RMS, saturation fraction, settling
+        """σ_e, σ_c (Eq. 15) and their parts, max |e|, RMS, saturation fraction, the total
+        variation Σ|Δv1| + |Δv2| + |Δu2| [N] (``control_variation``: chattering), settling
         times to ``tol`` [rad] after ``events`` [s] (a list, or a dict per axis), and the final
         relative errors of the estimates."""
         sig = np.column_stack([self.signals[k] for k in ("v1", "v2", "theta_star", "saturated")])
         values = np.empty(N_METRICS)
         tracking_metrics(self.dt, self.x, self.u, sig, self.ref, self.t.size, values)
         out = metrics_dict(values)
+        controls = np.column_stack([self.signals["v1"], self.signals["v2"], self.u[:, 1]])
+        out["control_variation"] = float(np.abs(np.diff(controls, axis=0)).sum())
         e = self.errors
         for i, axis in enumerate(("eps", "psi", "theta")):
             times = events.get(axis, ()) if isinstance(events, dict) else events

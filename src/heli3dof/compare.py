@@ -1,0 +1,99 @@
+"""Controllers side by side on the same scenarios (Fig. 9, Table 2): runs, table, figures."""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import io
+from dataclasses import dataclass
+from pathlib import Path
+
+from .controllers import make_controller
+from .results import SimResult, atomic_write
+from .scenarios import Scenario
+
+#: The paper's Table 2 comparison plus the boundary-layer SMC and the Quanser-style LQR.
+DEFAULT_CONTROLLERS = ("adaptive", "pid", "smc", "smc-boundary", "lqr")
+#: Columns of the comparison table, in order.
+COLUMNS = (
+    "scenario", "controller", "success", "message", "sigma_e", "sigma_e_eps_psi",
+    "sigma_e_eps", "sigma_e_psi", "sigma_e_theta", "sigma_c", "sigma_c_v1", "sigma_c_v2",
+    "sigma_c_u2", "max_abs_e_eps", "max_abs_e_psi", "max_abs_e_theta", "saturation_fraction",
+    "control_variation",
+)  # fmt: skip
+
+
+@dataclass(frozen=True)
+class Comparison:
+    """Results by (scenario name, controller name), in run order, and their table rows."""
+
+    results: dict[tuple[str, str], SimResult]
+    rows: list[dict]
+
+    def by_scenario(self) -> dict[str, dict[str, SimResult]]:
+        out: dict[str, dict[str, SimResult]] = {}
+        for (scenario, controller), result in self.results.items():
+            out.setdefault(scenario, {})[controller] = result
+        return out
+
+
+def run_comparison(scenarios: list[Scenario], controllers=DEFAULT_CONTROLLERS) -> Comparison:
+    """Run every controller (registry names) on every scenario, controller defaults."""
+    results, rows = {}, []
+    for scenario in scenarios:
+        for name in controllers:
+            run = dataclasses.replace(scenario, controller=make_controller(name))
+            result = run.run()
+            m = result.metrics(run.events())
+            m["sigma_e_eps_psi"] = m["sigma_e_eps"] + m["sigma_e_psi"]
+            row = {"scenario": scenario.name, "controller": name, "success": result.success,
+                   "message": result.message}  # fmt: skip
+            row |= {k: m[k] for k in COLUMNS if k in m}
+            results[(scenario.name, name)] = result
+            rows.append(row)
+    return Comparison(results, rows)
+
+
+def table_csv(rows: list[dict]) -> str:
+    buf = io.StringIO()
+    writer = csv.DictWriter(buf, fieldnames=COLUMNS, lineterminator="\n")
+    writer.writeheader()
+    writer.writerows(rows)
+    return buf.getvalue()
+
+
+def table_markdown(rows: list[dict]) -> str:
+    head = ("scenario", "controller", "kept control", "σ_e", "σ_e (ε+ψ)", "σ_c",
+            "max |e| ε/ψ/θ [rad]", "saturated", "control variation [N]")  # fmt: skip
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for r in rows:
+        cells = (
+            r["scenario"], r["controller"],
+            "yes" if r["success"] else f"no: {r['message']}",
+            f"{r['sigma_e']:.4g}", f"{r['sigma_e_eps_psi']:.4g}", f"{r['sigma_c']:.4g}",
+            " / ".join(f"{r[f'max_abs_e_{a}']:.3g}" for a in ("eps", "psi", "theta")),
+            f"{100 * r['saturation_fraction']:.1f} %", f"{r['control_variation']:.4g}",
+        )  # fmt: skip
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def write_comparison(comparison: Comparison, out_dir, *, figures: bool = True) -> list[Path]:
+    """Write compare.csv, compare.md and one Fig. 9-style PNG per scenario into ``out_dir``."""
+    out = Path(out_dir)
+    paths = []
+    for name, text in (("compare.csv", table_csv(comparison.rows)),
+                       ("compare.md", table_markdown(comparison.rows))):  # fmt: skip
+        with atomic_write(out / name) as fh:
+            fh.write(text)
+        paths.append(out / name)
+    if figures:
+        from .plots import comparison_figure, save_png
+
+        for scenario, results in comparison.by_scenario().items():
+            paths.append(
+                save_png(
+                    comparison_figure(results, title=scenario), out / f"compare_{scenario}.png"
+                )
+            )
+    return paths
