@@ -290,8 +290,8 @@ def test_gain_that_is_not_a_sequence_of_numbers_is_config_error(bad):
 
 def test_registry():
     assert make_controller("adaptive", K=(1.0, 2.0, 3.0)) == AdaptiveController(K=(1, 2, 3))
-    with pytest.raises(ConfigError, match=r"'pid'.*adaptive"):
-        make_controller("pid")
+    with pytest.raises(ConfigError, match=r"'no-such'.*adaptive"):
+        make_controller("no-such")
     assert set(CONTROLLERS) == {"adaptive"}
     assert SATURATIONS == ("virtual", "inputs", "none")
     assert THETA_DERIVATIVES == ("difference", "filter", "zero")

@@ -88,8 +88,8 @@ def test_integer_parameters_are_stored_as_floats():
 
 
 def test_plant_from_rejects_unknown_preset_and_keys():
-    with pytest.raises(ConfigError, match="quanser"):
-        plant_from("quanser")
+    with pytest.raises(ConfigError, match="no-such"):
+        plant_from("no-such")
     with pytest.raises(ConfigError, match="mass"):
         plant_from("paper", mass=2.0)
     assert plant_from("paper", L_h=0.2) == dataclasses.replace(P, L_h=0.2)
