@@ -390,3 +390,13 @@ def test_weighted_lyapunov_function_decreases_in_the_nominal_run_between_steps()
     assert (~exempt).mean() > 0.85
     assert d_weighted[~exempt].max() < 0.0
     assert r.signals["V_weighted"][-1] < r.signals["V_weighted"][0]
+
+
+@pytest.mark.parametrize(("w", "dt"), [(50.0, 0.01), (3.0, 0.01), (200.0, 0.001)])
+def test_command_filter_closed_form_equals_matrix_exponential(w, dt):
+    import scipy.linalg
+
+    a = np.array([[0.0, 1.0, 0.0], [-w * w, -2.0 * w, w * w], [0.0, 0.0, 0.0]])
+    m = scipy.linalg.expm(a * dt)
+    expected = [m[0, 0], m[0, 1], m[1, 0], m[1, 1], m[0, 2], m[1, 2]]
+    np.testing.assert_allclose(command_filter_matrices(w, dt), expected, rtol=1e-12, atol=1e-13)

@@ -10,7 +10,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-import scipy.linalg
 from numba import njit
 
 #: θ* derivative methods: backward differences between samples, command filter, zero.
@@ -43,12 +42,15 @@ def clip(value, limit):
 def command_filter_matrices(bandwidth: float, dt: float) -> np.ndarray:
     """Exact zero-order-hold discretisation of the filter ω²/(s+ω)² acting on θ*.
 
+    For the double pole at −ω, e^{A dt} = e^{−ω dt} [[1 + ω dt, dt], [−ω² dt, 1 − ω dt]] and
+    the held input adds Γ = [1 − e^{−ω dt}(1 + ω dt), ω² dt e^{−ω dt}].
     Returns [Φ11, Φ12, Φ21, Φ22, Γ1, Γ2] for the state (θ_c, θ̇_c).
     """
-    w = bandwidth
-    a = np.array([[0.0, 1.0, 0.0], [-w * w, -2.0 * w, w * w], [0.0, 0.0, 0.0]])
-    m = scipy.linalg.expm(a * dt)
-    return np.array([m[0, 0], m[0, 1], m[1, 0], m[1, 1], m[0, 2], m[1, 2]])
+    w, decay = bandwidth, math.exp(-bandwidth * dt)
+    return np.array([
+        decay * (1.0 + w * dt), decay * dt, -decay * w * w * dt, decay * (1.0 - w * dt),
+        1.0 - decay * (1.0 + w * dt), decay * w * w * dt,
+    ])  # fmt: skip
 
 
 @njit(cache=True)
