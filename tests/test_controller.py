@@ -104,7 +104,7 @@ def test_clip():
 
 
 def filter_vector(w, dt):
-    return np.concatenate([command_filter_matrices(w, dt), [w]])
+    return np.concatenate([command_filter_matrices(w, dt), [w, np.inf, np.inf]])  # ω, limits off
 
 
 def test_pitch_command_difference_is_backward_differences():

@@ -59,7 +59,8 @@ def pitch_command(method, theta_star, dt, filt, mem):
 
     ``mem`` holds [θ*_{k−1}, θ̇*_{k−1}, first-sample flag, θ_c, θ̇_c] and is updated in place.
     method 0: θ_c = θ*, derivatives by backward differences (zero at the first sample);
-    method 1: critically damped command filter (``filt`` from ``command_filter_matrices``),
+    method 1: critically damped command filter (``filt``: the matrices of
+    ``command_filter_matrices``, then ω, the pitch limit and the rate limit on θ̇_c),
     initialised at θ* on the first sample; method 2: θ_c = θ*, derivatives zero.
     """
     first = mem[2] == 0.0
@@ -77,39 +78,54 @@ def pitch_command(method, theta_star, dt, filt, mem):
         accel = w2 * (theta_star - pos) - 2.0 * filt[6] * vel
         mem[3] = filt[0] * pos + filt[1] * vel + filt[4] * theta_star
         mem[4] = filt[2] * pos + filt[3] * vel + filt[5] * theta_star
+        mem[4] = min(max(mem[4], -filt[8]), filt[8])
         return pos, vel, accel
     return theta_star, 0.0, 0.0
 
 
-#: Every built-in controller's parameter vector starts with this block:
-#: [limit, saturation index, θ* derivative index, dt, filter (6), filter bandwidth].
-AUTOPILOT_SIZE = 11
+#: Every built-in controller's parameter vector starts with this block: [limit, saturation
+#: index, θ* derivative index, dt, filter (6), filter bandwidth, pitch limit, rate limit].
+AUTOPILOT_SIZE = 13
 #: Its state vector starts with the pitch-command memory of ``pitch_command``.
 MEMORY_SIZE = 5
 
 
-def autopilot_vector(limit, saturation, theta_derivative, filter_bandwidth, dt) -> np.ndarray:
+def autopilot_vector(
+    limit,
+    saturation,
+    theta_derivative,
+    filter_bandwidth,
+    dt,
+    pitch_limit=math.inf,
+    pitch_rate_limit=math.inf,
+) -> np.ndarray:
     """The autopilot block of a parameter vector (see ``AUTOPILOT_SIZE``)."""
     head = [limit, SATURATIONS.index(saturation), THETA_DERIVATIVES.index(theta_derivative), dt]
-    return np.concatenate([head, command_filter_matrices(filter_bandwidth, dt), [filter_bandwidth]])
+    filt = command_filter_matrices(filter_bandwidth, dt)
+    return np.concatenate([head, filt, [filter_bandwidth, pitch_limit, pitch_rate_limit]])
 
 
 @njit(cache=True)
 def realise(cp, memory, v1, v2, eps):
     """Saturation, Eqs. 5–6 and the pitch command for the virtual inputs (v1, v2).
 
+    With a pitch limit θ_max (cp[11], inf in the paper), |θ*| is held at θ_max and u1 then
+    realises v1 alone (u1 = v1 / cos θ_max), so the yaw demand is what gives way.
     Returns (v1, v2, u1, θ*, θ_c, θ̇_c, θ̈_c, saturated) with v1, v2 as applied.
     """
-    limit, mode = cp[0], cp[1]
+    limit, mode, pitch_limit = cp[0], cp[1], cp[11]
     sat = 0.0
     if mode == 0.0:
         v1, f1 = clip(v1, limit)
         v2, f2 = clip(v2, limit)
         sat = max(f1, f2)
     u1, theta_star = thrust_and_pitch(v1, v2, eps)
+    if abs(theta_star) > pitch_limit:
+        theta_star = math.copysign(pitch_limit, theta_star)
+        u1 = v1 / math.cos(pitch_limit)
     if mode == 1.0:
         u1, sat = clip(u1, limit)
-    th_c, dth_c, ddth_c = pitch_command(cp[2], theta_star, cp[3], cp[4:AUTOPILOT_SIZE], memory)
+    th_c, dth_c, ddth_c = pitch_command(cp[2], theta_star, cp[3], cp[4:], memory)
     return v1, v2, u1, theta_star, th_c, dth_c, ddth_c, sat
 
 

@@ -12,11 +12,13 @@ run them in its compiled loop; their Python ``step`` calls the very same compile
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import ClassVar
 
 import numpy as np
 
+from ..errors import ConfigError
 from ..validate import choice, number, number_tuple
 from .autopilot import SATURATIONS, THETA_DERIVATIVES, autopilot_vector
 
@@ -61,13 +63,17 @@ class AutopilotController(KernelController):
 
     limit: saturation level [N]; saturation: where it acts (``SATURATIONS``);
     theta_derivative: θ* derivative method (``THETA_DERIVATIVES``); filter_bandwidth:
-    command filter ω [rad/s]. Subclasses list their gains in ``gain_shapes``.
+    command filter ω [rad/s]; pitch_limit: bound on |θ*| [rad] and pitch_rate_limit: bound
+    on the filtered command's rate [rad/s] (robust options; inf, i.e. off, in the paper).
+    Subclasses list their gains in ``gain_shapes``.
     """
 
     limit: float = 20.0
     saturation: str = "virtual"
     theta_derivative: str = "difference"
     filter_bandwidth: float = 50.0
+    pitch_limit: float = math.inf
+    pitch_rate_limit: float = math.inf
 
     #: (gain name, number of values, "positive" | "nonneg" | None) for ``__post_init__``.
     gain_shapes: ClassVar[tuple] = ()
@@ -78,14 +84,16 @@ class AutopilotController(KernelController):
             checks = {sign: True} if sign else {}
             value = number_tuple(getattr(self, key), f"{label} {key}", n, **checks)
             object.__setattr__(self, key, value)
-        for key in ("limit", "filter_bandwidth"):
-            object.__setattr__(
-                self, key, number(getattr(self, key), f"{label} {key}", positive=True)
-            )
+        for key in ("limit", "filter_bandwidth", "pitch_limit", "pitch_rate_limit"):
+            value = number(getattr(self, key), f"{label} {key}", positive=True, allow_inf=True)
+            object.__setattr__(self, key, value)
+        if math.isinf(self.limit) or math.isinf(self.filter_bandwidth):
+            raise ConfigError(f"{label} limit and filter_bandwidth must be finite")
         choice(self.saturation, "saturation", SATURATIONS)
         choice(self.theta_derivative, "theta_derivative", THETA_DERIVATIVES)
 
     def autopilot_vector(self, dt: float) -> np.ndarray:
         return autopilot_vector(
-            self.limit, self.saturation, self.theta_derivative, self.filter_bandwidth, dt
-        )
+            self.limit, self.saturation, self.theta_derivative, self.filter_bandwidth, dt,
+            self.pitch_limit, self.pitch_rate_limit,
+        )  # fmt: skip
