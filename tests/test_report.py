@@ -11,6 +11,7 @@ import pandas as pd
 import pytest
 
 from heli3dof import plots, report
+from heli3dof.compare import COLUMNS, DEFAULT_CONTROLLERS
 from heli3dof.engine import Limits
 from heli3dof.report import CAVEAT, FAILS, HOLDS
 from heli3dof.scenarios import PRESETS
@@ -22,6 +23,7 @@ FIGURES = (
     "fig6_disturbances.png",
     "fig7_mass.png",
     "fig8_initial_conditions.png",
+    "fig9_comparison.png",
     "fig10_sine.png",
     "lyapunov_nominal.png",
 )
@@ -71,6 +73,8 @@ def test_reproduce_writes_every_file(reproduced):
         data = (out / figure).read_bytes()
         assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 10_000, figure
     assert (out / "metrics.csv").is_file() and (out / "metrics.md").is_file()
+    assert (out / "compare.csv").is_file() and (out / "compare.md").is_file()
+    assert not list(out.glob("compare_*.png")), "the comparison figure is fig9_comparison.png"
     assert not [p.name for p in out.iterdir() if p.name.startswith(".")], "temporary files left"
     assert messages and all(isinstance(m, str) and "\n" not in m for m in messages)
 
@@ -109,14 +113,30 @@ def test_metrics_csv_has_one_row_per_preset(reproduced):
         assert f"| {name} |" in metrics_md
 
 
+def test_compare_csv_has_one_row_per_controller(reproduced):
+    out = reproduced[0]
+    table = pd.read_csv(out / "compare.csv")
+    assert list(table.columns) == list(COLUMNS)
+    assert list(table["controller"]) == list(DEFAULT_CONTROLLERS)
+    assert set(table["scenario"]) == {"nominal"}
+    adaptive = table.set_index("controller").loc["adaptive"]
+    nominal = summary(out, "nominal")["metrics"]  # the same run as the nominal preset
+    assert adaptive["sigma_e"] == pytest.approx(nominal["sigma_e"], rel=1e-8)
+    assert adaptive["sigma_c"] == pytest.approx(nominal["sigma_c"], rel=1e-8)
+    compare_md = (out / "compare.md").read_text()
+    for name in DEFAULT_CONTROLLERS:
+        assert f"| nominal | {name} |" in compare_md
+
+
 # ----------------------------------------------------------------------------- report.md
 
 
 def test_report_gives_a_verdict_for_every_experiment(text):
     for name in PRESETS:
         assert re.search(rf"^\| {re.escape(name)} \|.*\| {VERDICT} \|$", text, re.M), name
+    assert re.search(rf"^\| comparison \| Fig\. 9, Table 2 \| yes \| {VERDICT} \|$", text, re.M)
     claim_rows = re.findall(rf"^\| \d+ \| ([\w-]+) \|.*\| \*\*{VERDICT}\*\* \|$", text, re.M)
-    assert {name for name, _ in claim_rows} == set(PRESETS)
+    assert {name for name, _ in claim_rows} == set(PRESETS) | {"comparison"}
 
 
 def test_report_sections_and_provenance(reproduced, text):
@@ -145,6 +165,52 @@ def test_report_sections_and_provenance(reproduced, text):
     for figure in FIGURES:
         assert f"]({figure})" in text, figure
     assert "0.05" in text and "1.4e+04" in text  # Table 2 beside ours
+
+
+def section(text, start, stop):
+    return text.split(start)[1].split(stop)[0]
+
+
+def test_report_compares_with_pid_and_smc(reproduced, text):
+    """Section 2: the laws are declared ours, Table 2's three columns beside our numbers,
+    the ratios, and verdicts that follow the judges."""
+    part = section(text, "## 2. Comparison with PID and adaptive SMC", "## 3.")
+    assert "not implement" not in part
+    assert "**The PID gains and the SMC law and its gains are therefore ours**" in part
+    for law in ("derivative on the measurement", "conditional integration", "sgn(s)",
+                "sat(s/Φ)", "adaptive switching gain", "linearisation about hover"):  # fmt: skip
+        assert law in part, law
+    table = pd.read_csv(reproduced[0] / "compare.csv").set_index("controller")
+    paper = {"adaptive": ("0.05", "1.4e+04"), "pid": ("0.4", "1.4e+04"),
+             "smc": ("0.76", "2.3e+04"), "smc-boundary": ("–", "–"), "lqr": ("–", "–")}  # fmt: skip
+    for name, (sigma_e, sigma_c) in paper.items():
+        row = table.loc[name]
+        ours_e, ours_c = report._fmt(row["sigma_e"], 4), report._fmt(row["sigma_c"], 4)
+        ours = re.escape(ours_e), re.escape(ours_c)
+        pattern = (rf"^\| {re.escape(name)} \| [^|]+ \| {re.escape(sigma_e)} \| {ours[0]} \|"
+                   rf".*\| {re.escape(sigma_c)} \| {ours[1]} \|")  # fmt: skip
+        assert re.search(pattern, part, re.M), name
+    for ratio in ("| σ_e pid/adaptive | 8 |", "| σ_e smc/adaptive | 15.2 |",
+                  "| σ_c pid/adaptive | 1 |", "| σ_c smc/adaptive | 1.64 |"):  # fmt: skip
+        assert ratio in part, ratio
+    assert "19.5 N² per second" in part  # the hover-cost argument for absolute σ_c
+    # The verdicts printed are the judges' on the comparison's numbers.
+    rows = report.comparison_rows(report.run_nominal_comparison())
+    expected = [v.verdict for c, v in report.assess({"comparison": rows})]
+    printed = re.findall(rf"^\| \d+ \| “.*\| \*\*{VERDICT}\*\* \|$", part, re.M)
+    assert printed == expected
+    claims = re.findall(rf"^\| \d+ \| comparison \|.*\| \*\*{VERDICT}\*\* \|$", text, re.M)
+    assert claims == expected
+
+
+def test_report_without_comparison_says_so():
+    scenario = dataclasses.replace(PRESETS["nominal"], duration=1.0)
+    result = scenario.run()
+    run = report.Run(scenario, result, report.measure(scenario, result))
+    text = report.render_report([run], {})
+    part = section(text, "## 2. Comparison", "## 3.")
+    assert "comparison was not run" in part
+    assert "| comparison |" not in text
 
 
 def test_report_explains_runs_that_lost_control(reproduced, text):
@@ -246,12 +312,138 @@ def test_precision_and_table2_verdicts():
 def test_reported_verdicts_follow_the_judges(reproduced, text):
     """The claim table shows exactly what the judges say about the measured numbers."""
     rows = re.findall(rf"^\| (\d+) \| ([\w-]+) \|.*\| \*\*{VERDICT}\*\* \|$", text, re.M)
-    assert len(rows) == len([c for c in report.CLAIMS if c.experiment in PRESETS])
+    assert len(rows) == len(report.CLAIMS)
     table = pd.read_csv(reproduced[0] / "metrics.csv").set_index("experiment")
     for (_, name, verdict), claim in zip(rows, report.CLAIMS, strict=True):
         assert claim.experiment == name
-        if not table.loc[name, "success"]:
+        if name in table.index and not table.loc[name, "success"]:
             assert verdict == FAILS
+
+
+# ----------------------------------------------------------------------------- comparison verdicts
+
+
+def crow(**changes):
+    """A constructed comparison row (the columns the comparison judges read)."""
+    row = {
+        "success": True, "message": "completed", "sigma_e": 0.01, "sigma_e_eps_psi": 0.008,
+        "sigma_e_theta": 0.002, "sigma_c": 500.0, "sigma_c_v1": 400.0, "sigma_c_v2": 10.0,
+        "sigma_c_u2": 90.0, "control_variation": 400.0, "final_abs_e_eps": 0.003,
+        "final_abs_e_psi": 0.001, "final_abs_e_theta": 0.001, "final_abs_e": 0.003,
+    }  # fmt: skip
+    return row | changes
+
+
+def crows(**changes):
+    """Rows of the five controllers, ranked as in the paper; ``changes``: name (with _ for
+    -) -> overrides of that row."""
+    rows = {
+        "adaptive": crow(),
+        "pid": crow(sigma_e=0.1, sigma_e_eps_psi=0.09, sigma_c=450.0, sigma_c_v2=40.0,
+                    sigma_c_u2=50.0),
+        "smc": crow(sigma_e=1.0, sigma_e_eps_psi=0.1, sigma_e_theta=0.9, sigma_c=5000.0,
+                    control_variation=40000.0, final_abs_e_theta=0.4, final_abs_e=0.4),
+        "smc-boundary": crow(sigma_e=0.02, control_variation=400.0),
+        "lqr": crow(sigma_e=0.05, sigma_e_eps_psi=0.05, sigma_e_theta=0.0),
+    }  # fmt: skip
+    for name, change in changes.items():
+        name = name.replace("_", "-")
+        rows[name] = rows[name] | change
+    return rows
+
+
+def verdict(judge, rows):
+    return judge(rows).verdict
+
+
+def test_lowest_tracking_verdicts():
+    judge = report.judge_lowest_tracking
+    assert verdict(judge, crows()) == HOLDS
+    assert verdict(judge, crows(pid={"sigma_e": 0.0099})) == FAILS
+    assert verdict(judge, crows(smc={"sigma_e": 0.01})) == FAILS  # a tie is not "lowest"
+    assert verdict(judge, crows(smc_boundary={"sigma_e": 0.0101})) == HOLDS
+    assert verdict(judge, crows(smc_boundary={"sigma_e": 0.01})) == CAVEAT
+    # lqr has no θ*: compared on σ_e of ε + ψ, not on its (smaller) full σ_e.
+    assert verdict(judge, crows(lqr={"sigma_e": 0.001, "sigma_e_eps_psi": 0.0081})) == HOLDS
+    assert verdict(judge, crows(lqr={"sigma_e": 0.05, "sigma_e_eps_psi": 0.0079})) == CAVEAT
+    # a further baseline that lost control does not count against the claim
+    assert verdict(judge, crows(lqr={"success": False, "sigma_e_eps_psi": 0.0})) == HOLDS
+    lost = judge(crows(pid={"success": False, "message": "pitch left its bound"}))
+    assert lost.verdict == FAILS and "pitch left its bound" in lost.measured
+    missing = crows()
+    del missing["smc"]
+    assert "not run: smc" in judge(missing).measured
+
+
+def test_equal_effort_verdicts():
+    judge = report.judge_equal_effort
+    assert verdict(judge, crows()) == HOLDS  # 450 vs 500, v2 + u2: 90 vs 100
+    assert verdict(judge, crows(pid={"sigma_c": 624.0})) == HOLDS
+    assert verdict(judge, crows(pid={"sigma_c": 626.0})) == CAVEAT
+    assert verdict(judge, crows(pid={"sigma_c": 376.0})) == HOLDS
+    assert verdict(judge, crows(pid={"sigma_c": 374.0})) == CAVEAT
+    assert verdict(judge, crows(pid={"sigma_c": 1001.0})) == FAILS
+    assert verdict(judge, crows(pid={"sigma_c": 249.0})) == FAILS
+    # equal totals, but the channels beside the hover-dominated v1 differ by more than ×2
+    assert verdict(judge, crows(pid={"sigma_c_v2": 25.0, "sigma_c_u2": 25.1})) == HOLDS
+    assert verdict(judge, crows(pid={"sigma_c_v2": 24.0, "sigma_c_u2": 25.0})) == CAVEAT
+    assert verdict(judge, crows(pid={"sigma_c_v2": 100.0, "sigma_c_u2": 101.0})) == CAVEAT
+
+
+def test_highest_smc_verdicts():
+    judge = report.judge_highest_smc_tracking
+    assert verdict(judge, crows()) == HOLDS
+    caveat = judge(crows(smc={"sigma_e_eps_psi": 0.09}))  # tie with PID on ε + ψ
+    assert caveat.verdict == CAVEAT and "e_θ" in caveat.measured
+    assert verdict(judge, crows(smc={"sigma_e": 0.1})) == FAILS
+    assert verdict(judge, crows(smc={"sigma_e": 0.1001})) == HOLDS
+    effort = report.judge_highest_smc_effort
+    assert verdict(effort, crows()) == HOLDS
+    assert verdict(effort, crows(smc={"sigma_c": 500.0})) == FAILS
+    assert verdict(effort, crows(smc={"sigma_c": 500.1})) == HOLDS
+
+
+def test_errors_to_zero_and_smc_residual_verdicts():
+    judge = report.judge_errors_to_zero
+    assert verdict(judge, crows()) == HOLDS
+    assert verdict(judge, crows(adaptive={"final_abs_e": 0.0199})) == HOLDS
+    assert verdict(judge, crows(adaptive={"final_abs_e": report.TOL})) == FAILS
+    assert verdict(judge, crows(adaptive={"final_abs_e": math.nan})) == FAILS
+    residual = report.judge_smc_residual
+    assert verdict(residual, crows()) == CAVEAT  # only e_θ stays outside ±TOL
+    assert verdict(residual, crows(smc={"final_abs_e_psi": report.TOL})) == HOLDS
+    assert verdict(residual, crows(smc={"final_abs_e_eps": 0.05})) == HOLDS
+    assert verdict(residual, crows(smc={"final_abs_e_theta": 0.0199})) == FAILS
+    assert verdict(residual, crows(smc={"success": False})) == FAILS
+
+
+def test_chattering_verdicts():
+    judge = report.judge_chattering
+    assert verdict(judge, crows()) == HOLDS  # 40000 vs 400
+    assert verdict(judge, crows(smc={"control_variation": 4000.0})) == HOLDS
+    assert verdict(judge, crows(smc={"control_variation": 3999.0})) == CAVEAT
+    assert verdict(judge, crows(smc={"control_variation": 800.0})) == CAVEAT
+    assert verdict(judge, crows(smc={"control_variation": 799.0})) == FAILS
+    assert verdict(judge, crows(smc_boundary={"control_variation": 0.0})) == FAILS  # no ratio
+    assert verdict(judge, crows(smc_boundary={"success": False})) == FAILS
+
+
+def test_table2_ratio_verdicts():
+    assert report.paper_ratios("sigma_e") == pytest.approx({"pid": 8.0, "smc": 15.2})
+    assert report.paper_ratios("sigma_c") == pytest.approx({"pid": 1.0, "smc": 2.3 / 1.4})
+
+    def ratios(key, pid, smc):
+        rows = crows(pid={key: pid * crow()[key]}, smc={key: smc * crow()[key]})
+        return report.judge_table2_ratios(rows, key).verdict
+
+    assert ratios("sigma_e", 8.0, 15.2) == CAVEAT  # never better: the setups differ
+    assert ratios("sigma_e", 15.9, 30.0) == CAVEAT
+    assert ratios("sigma_e", 16.1, 15.2) == FAILS
+    assert ratios("sigma_e", 8.0, 30.5) == FAILS
+    assert ratios("sigma_e", 8.0, 7.5) == FAILS
+    assert ratios("sigma_c", 0.8, 1.64) == CAVEAT
+    assert ratios("sigma_c", 0.49, 1.64) == FAILS
+    assert ratios("sigma_c", 1.0, 13.4) == FAILS
 
 
 # ----------------------------------------------------------------------------- plots

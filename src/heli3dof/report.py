@@ -1,9 +1,11 @@
 """The reproduction report: ``heli3dof reproduce --out DIR``.
 
-``reproduce`` runs every preset of ``scenarios.PRESETS`` once and writes into ``out_dir``,
-each file atomically: per run ``<name>.csv`` and ``<name>.json``; the figures
-(``fig3_reference.png`` ... ``lyapunov_nominal.png``); ``metrics.csv`` and ``metrics.md``
-(one row per experiment); and ``report.md``.
+``reproduce`` runs every preset of ``scenarios.PRESETS`` once, and the controller
+comparison of Fig. 9 / Table 2 (``compare.DEFAULT_CONTROLLERS`` on the nominal preset), and
+writes into ``out_dir``, each file atomically: per run ``<name>.csv`` and ``<name>.json``; the
+figures (``fig3_reference.png`` ... ``fig9_comparison.png`` ... ``lyapunov_nominal.png``);
+``metrics.csv`` and ``metrics.md`` (one row per experiment); ``compare.csv`` and
+``compare.md`` (one row per controller); and ``report.md``.
 
 Data flows one way: scenarios -> runs -> ``measure`` (numbers) -> ``judge_*`` (verdicts) ->
 text. The verdicts are decided by code from the measured numbers against the thresholds
@@ -55,6 +57,26 @@ PRECISION_CAVEAT = 0.05
 TABLE2_FACTOR = 2.0
 #: Table 2, proposed method.
 PAPER_TABLE2 = {"sigma_e": 0.05, "sigma_c": 1.4e4}
+#: Table 2 in full: controller (our registry name) -> (σ_e [rad² s], σ_c [N² s]). The
+#: paper's "adaptive SMC" is our "smc", the sign version (Fig. 9a shows its chattering).
+PAPER_TABLE2_ALL = {"adaptive": (0.05, 1.4e4), "pid": (0.40, 1.4e4), "smc": (0.76, 2.3e4)}
+#: Column titles of Table 2 for our controllers (the others are not in the paper).
+PAPER_COLUMNS = {"adaptive": "proposed method", "pid": "PID control", "smc": "adaptive SMC"}
+#: "a control effort equal to that of the PID controller": σ_c of PID within ±EFFORT_EQUAL of
+#: the proposed method's holds (a caveat when the channels other than the hover-dominated v1,
+#: σ_c of v2 + u2, differ by more than TABLE2_FACTOR), within TABLE2_FACTOR a caveat.
+EFFORT_EQUAL = 0.25
+#: Chattering of the discontinuous SMC: its control variation Σ|Δv1| + |Δv2| + |Δu2| at
+#: least CHATTER_HOLDS times the boundary-layer version's holds, CHATTER_CAVEAT times a caveat.
+CHATTER_HOLDS = 10.0
+CHATTER_CAVEAT = 2.0
+#: Controllers without θ* (e_θ ≡ 0): compared with the proposed method on σ_e of ε and ψ.
+NO_THETA_STAR = ("lqr",)
+#: Name of the comparison experiment, its preset and its figure file.
+COMPARISON = "comparison"
+COMPARISON_PRESET = "nominal"
+COMPARISON_FIGURE = "fig9_comparison.png"
+COMPARISON_SOURCE = "Fig. 9, Table 2"
 #: A per-sample change of V counts as an increase above this fraction of max(1, |V|).
 LYAPUNOV_REL = 1e-12
 #: |e_θ| below this counts as "θ = θ*" for the Lyapunov diagnostics [rad].
@@ -97,6 +119,11 @@ class Run:
 def _max(values) -> float:
     values = np.asarray(values, float)
     return float(np.max(values)) if values.size else math.nan
+
+
+def _min(values) -> float:
+    values = np.asarray(values, float)
+    return float(np.min(values)) if values.size else math.nan
 
 
 def _axis_events(events, axis: str) -> list[float]:
@@ -366,6 +393,195 @@ def judge_table2(m: dict, key: str, paper: float) -> Verdict:
     return Verdict(FAILS, text)
 
 
+# ----------------------------------------------------------------------------- comparison
+# The comparison judges take ``rows``: controller name -> one row of the comparison (the
+# columns of ``heli3dof.compare.COLUMNS`` plus the final errors of ``comparison_rows``).
+
+PAPER_THREE = ("adaptive", "pid", "smc")
+_LABEL = {"adaptive": "proposed", "pid": "PID", "smc": "SMC"}
+
+
+def _ratio(num, den) -> float:
+    num, den = float(num), float(den)
+    if den == 0 or math.isnan(num) or math.isnan(den):
+        return math.nan
+    return num / den
+
+
+def _name(controller: str) -> str:
+    return _LABEL.get(controller, controller)
+
+
+def _not_ready(rows: dict, names) -> Verdict | None:
+    """FAILS when a controller the claim needs was not run or lost control."""
+    missing = [n for n in names if n not in rows]
+    if missing:
+        return Verdict(FAILS, f"not run: {', '.join(missing)}")
+    lost = [f"{n} lost control: {rows[n].get('message', 'run failed')}" for n in names
+            if not rows[n].get("success")]  # fmt: skip
+    return Verdict(FAILS, "; ".join(lost)) if lost else None
+
+
+def _listing(rows: dict, key: str, names=PAPER_THREE) -> str:
+    return ", ".join(f"{_name(n)} {_fmt(rows[n].get(key, math.nan))}" for n in names)
+
+
+def _comparison_key(controller: str) -> str:
+    return "sigma_e_eps_psi" if controller in NO_THETA_STAR else "sigma_e"
+
+
+def judge_lowest_tracking(rows: dict) -> Verdict:
+    """The proposed method has the lowest σ_e of the paper's three (else: does not hold); a
+    caveat when one of our further baselines is as low or lower on the comparable metric
+    (σ_e, or σ_e of ε + ψ for a controller without θ*)."""
+    bad = _not_ready(rows, PAPER_THREE)
+    if bad:
+        return bad
+    a = rows["adaptive"]
+    text = "σ_e: " + _listing(rows, "sigma_e")
+    if not a["sigma_e"] < min(rows["pid"]["sigma_e"], rows["smc"]["sigma_e"]):
+        return Verdict(FAILS, text)
+    beaten = []
+    for name, row in rows.items():
+        if name in PAPER_THREE:
+            continue
+        if not row.get("success"):
+            text += f"; {name} lost control"
+            continue
+        key = _comparison_key(name)
+        label = "σ_e (ε+ψ)" if key == "sigma_e_eps_psi" else "σ_e"
+        text += f"; {name} {label} {_fmt(row[key])} (proposed {_fmt(a[key])})"
+        if not row[key] > a[key]:
+            beaten.append(name)
+    if beaten:
+        return Verdict(CAVEAT, text + f" — as low or lower: {', '.join(beaten)}")
+    return Verdict(HOLDS, text)
+
+
+def judge_equal_effort(rows: dict) -> Verdict:
+    """σ_c of PID within ±EFFORT_EQUAL of the proposed method's (holds, a caveat when σ_c of
+    v2 + u2 differs by more than TABLE2_FACTOR); within TABLE2_FACTOR (caveat)."""
+    bad = _not_ready(rows, ("adaptive", "pid"))
+    if bad:
+        return bad
+    a, p = rows["adaptive"], rows["pid"]
+    ratio = _ratio(p["sigma_c"], a["sigma_c"])
+    rest_a = a["sigma_c_v2"] + a["sigma_c_u2"]
+    rest_p = p["sigma_c_v2"] + p["sigma_c_u2"]
+    rest = _ratio(rest_p, rest_a)
+    text = (
+        f"σ_c: proposed {_fmt(a['sigma_c'])}, PID {_fmt(p['sigma_c'])} (PID/proposed "
+        f"{_fmt(ratio)}); of v2 + u2 alone: {_fmt(rest_a)} and {_fmt(rest_p)} (ratio {_fmt(rest)})"
+    )
+    if abs(ratio - 1.0) <= EFFORT_EQUAL:
+        if 1.0 / TABLE2_FACTOR <= rest <= TABLE2_FACTOR:
+            return Verdict(HOLDS, text)
+        return Verdict(CAVEAT, text + " — equal totals, set by the hover thrust in v1")
+    if 1.0 / TABLE2_FACTOR <= ratio <= TABLE2_FACTOR:
+        return Verdict(CAVEAT, text)
+    return Verdict(FAILS, text)
+
+
+def judge_highest_smc_tracking(rows: dict) -> Verdict:
+    """The SMC has the highest σ_e of the paper's three and also the highest σ_e of ε + ψ
+    (holds); the highest σ_e only, i.e. through its pitch error e_θ (caveat)."""
+    bad = _not_ready(rows, PAPER_THREE)
+    if bad:
+        return bad
+    s = rows["smc"]
+    text = "σ_e: " + _listing(rows, "sigma_e") + "; σ_e (ε+ψ): "
+    text += _listing(rows, "sigma_e_eps_psi")
+    if not s["sigma_e"] > max(rows["adaptive"]["sigma_e"], rows["pid"]["sigma_e"]):
+        return Verdict(FAILS, text)
+    others = max(rows["adaptive"]["sigma_e_eps_psi"], rows["pid"]["sigma_e_eps_psi"])
+    if s["sigma_e_eps_psi"] > others:
+        return Verdict(HOLDS, text)
+    share = _ratio(s.get("sigma_e_theta", math.nan), s["sigma_e"])
+    return Verdict(CAVEAT, text + f" — highest through e_θ ({_pct(share)} of its σ_e)")
+
+
+def judge_highest_smc_effort(rows: dict) -> Verdict:
+    """The SMC has the highest σ_c of the paper's three."""
+    bad = _not_ready(rows, PAPER_THREE)
+    if bad:
+        return bad
+    text = "σ_c: " + _listing(rows, "sigma_c")
+    s = rows["smc"]["sigma_c"]
+    highest = s > max(rows["adaptive"]["sigma_c"], rows["pid"]["sigma_c"])
+    return Verdict(HOLDS if highest else FAILS, text)
+
+
+def judge_errors_to_zero(rows: dict) -> Verdict:
+    """The proposed method's final max |e| (last FINAL_WINDOW s, every axis) below TOL."""
+    bad = _not_ready(rows, ("adaptive",))
+    if bad:
+        return bad
+    a = rows["adaptive"]
+    parts = ", ".join(f"{GREEK[x]} {_fmt(a.get(f'final_abs_e_{x}'))}" for x in AXES)
+    text = f"proposed, final |e|: {parts} rad"
+    return Verdict(HOLDS if a.get("final_abs_e", math.nan) < TOL else FAILS, text)
+
+
+def judge_smc_residual(rows: dict) -> Verdict:
+    """The SMC does not bring its errors to zero: its final |e_ε| or |e_ψ| at least TOL
+    (holds); only its pitch error e_θ (against a chattering θ*) at least TOL (caveat)."""
+    bad = _not_ready(rows, ("smc",))
+    if bad:
+        return bad
+    s = rows["smc"]
+    parts = ", ".join(f"{GREEK[x]} {_fmt(s.get(f'final_abs_e_{x}'))}" for x in AXES)
+    text = f"SMC, final |e|: {parts} rad"
+    roll_yaw = max(s.get("final_abs_e_eps", math.nan), s.get("final_abs_e_psi", math.nan))
+    if roll_yaw >= TOL:
+        return Verdict(HOLDS, text)
+    if s.get("final_abs_e_theta", math.nan) >= TOL:
+        return Verdict(CAVEAT, text + f" — ε and ψ within ±{TOL} rad, only e_θ is not")
+    return Verdict(FAILS, text)
+
+
+def judge_chattering(rows: dict) -> Verdict:
+    """Control variation of the sign SMC at least CHATTER_HOLDS (holds) or CHATTER_CAVEAT
+    (caveat) times that of the boundary-layer SMC."""
+    bad = _not_ready(rows, ("smc", "smc-boundary"))
+    if bad:
+        return bad
+    sign, layer = rows["smc"]["control_variation"], rows["smc-boundary"]["control_variation"]
+    ratio = _ratio(sign, layer)
+    text = (
+        f"Σ|Δv1| + |Δv2| + |Δu2|: smc {_fmt(sign)} N, smc-boundary {_fmt(layer)} N "
+        f"(ratio {_fmt(ratio)})"
+    )
+    if "adaptive" in rows:
+        text += f", proposed {_fmt(rows['adaptive'].get('control_variation'))} N"
+    if ratio >= CHATTER_HOLDS:
+        return Verdict(HOLDS, text)
+    if ratio >= CHATTER_CAVEAT:
+        return Verdict(CAVEAT, text)
+    return Verdict(FAILS, text)
+
+
+def paper_ratios(key: str) -> dict[str, float]:
+    """Table 2's PID/proposed and SMC/proposed ratios of ``key`` ("sigma_e" or "sigma_c")."""
+    i = ("sigma_e", "sigma_c").index(key)
+    base = PAPER_TABLE2_ALL["adaptive"][i]
+    return {n: PAPER_TABLE2_ALL[n][i] / base for n in ("pid", "smc")}
+
+
+def judge_table2_ratios(rows: dict, key: str) -> Verdict:
+    """Our PID/proposed and SMC/proposed ratios of ``key`` both within TABLE2_FACTOR of the
+    paper's: "holds with a caveat" (the setups differ); otherwise "does not hold"."""
+    bad = _not_ready(rows, PAPER_THREE)
+    if bad:
+        return bad
+    paper = paper_ratios(key)
+    ours = {n: _ratio(rows[n][key], rows["adaptive"][key]) for n in paper}
+    text = "; ".join(f"{_name(n)}/proposed ours {_fmt(ours[n])} vs paper {_fmt(paper[n])}"
+                     for n in paper)  # fmt: skip
+    if all(1.0 / TABLE2_FACTOR <= ours[n] / paper[n] <= TABLE2_FACTOR for n in paper):
+        return Verdict(CAVEAT, text)
+    return Verdict(FAILS, text)
+
+
 @dataclass(frozen=True)
 class Claim:
     experiment: str
@@ -420,6 +636,42 @@ CLAIMS: tuple[Claim, ...] = (
           "the proposed controller tracks all trajectories with high precision",
           f"max |e| of every axis after {PRECISION_SKIP:g} s < {PRECISION_HOLDS} rad "
           f"(caveat: < {PRECISION_CAVEAT} rad)", judge_precision),
+    Claim(COMPARISON, "Sec. 4.2.5, Table 2",
+          "The proposed adaptive control method yields the lowest tracking performance index",
+          "σ_e of adaptive < σ_e of pid and smc (caveat: smc-boundary's σ_e, or lqr's σ_e of "
+          "ε+ψ, as low or lower)", judge_lowest_tracking),
+    Claim(COMPARISON, "Sec. 4.2.5, Table 2",
+          "with a control effort equal to that of the PID controller",
+          f"σ_c of pid within ±{EFFORT_EQUAL:.0%} of adaptive's (caveat: σ_c of v2 + u2 differs "
+          f"by more than a factor {TABLE2_FACTOR:g}; or totals only within a factor "
+          f"{TABLE2_FACTOR:g})", judge_equal_effort),
+    Claim(COMPARISON, "Sec. 4.2.5, Table 2",
+          "The adaptive SMC achieves the highest tracking performance index",
+          "σ_e of smc > σ_e of adaptive and pid, and so is its σ_e of ε+ψ (caveat: σ_e only)",
+          judge_highest_smc_tracking),
+    Claim(COMPARISON, "Sec. 4.2.5, Table 2",
+          "The adaptive SMC achieves the highest [...] control effort",
+          "σ_c of smc > σ_c of adaptive and pid", judge_highest_smc_effort),
+    Claim(COMPARISON, "Sec. 4.2.5, Fig. 9c",
+          "the proposed adaptive controller is able to bring the tracking errors to zero over "
+          "time", f"adaptive: final |e| < {TOL} rad on every axis", judge_errors_to_zero),
+    Claim(COMPARISON, "Sec. 4.2.5, Fig. 9a",
+          "unlike sliding-mode control [it brings the tracking errors to zero]",
+          f"smc: final |e_ε| or |e_ψ| ≥ {TOL} rad (caveat: only final |e_θ| ≥ {TOL} rad)",
+          judge_smc_residual),
+    Claim(COMPARISON, "Sec. 4.2.5, Fig. 9a",
+          "switching frequency is limited in real-life applications and results in "
+          "discretization chattering problem [...] the boundary solution can be used",
+          f"control variation Σ|Δv1| + |Δv2| + |Δu2| of smc ≥ {CHATTER_HOLDS:g}× that of "
+          f"smc-boundary (caveat: ≥ {CHATTER_CAVEAT:g}×)", judge_chattering),
+    Claim(COMPARISON, "Table 2",
+          "σ_e: PID/proposed = 0.40/0.05 = 8.0, SMC/proposed = 0.76/0.05 = 15.2",
+          f"both our ratios within a factor {TABLE2_FACTOR:g} of the paper's (never better "
+          "than a caveat)", partial(judge_table2_ratios, key="sigma_e")),
+    Claim(COMPARISON, "Table 2",
+          "σ_c: PID/proposed = 1.4×10⁴/1.4×10⁴ = 1.0, SMC/proposed = 2.3×10⁴/1.4×10⁴ = 1.64",
+          f"both our ratios within a factor {TABLE2_FACTOR:g} of the paper's (never better "
+          "than a caveat)", partial(judge_table2_ratios, key="sigma_c")),
 )  # fmt: skip
 
 
@@ -608,9 +860,40 @@ def _reference_text(reference) -> str:
     return f"ε* = {_steps_text(reference.eps)}; ψ* = {_steps_text(reference.psi)}"
 
 
-def interpretation_rows(runs: list[Run]) -> list[list[str]]:
-    """DESIGN.md §3, row by row, with what the code actually does (read off the objects)."""
-    from .controllers import CONTROLLERS
+def _baselines_text(compared: dict[str, dict] | None) -> str:
+    """The 'PID and adaptive SMC' row: what is implemented, its gains, where documented."""
+    from .controllers import make_controller
+
+    def config(name):
+        if compared and name in compared:
+            return compared[name].get("config", {})
+        return dataclasses.asdict(make_controller(name))
+
+    pid, smc = config("pid"), config("smc")
+    ran = (f"all three are run on the {COMPARISON_PRESET} preset in Section 2" if compared
+           else "the comparison was not run for this report")  # fmt: skip
+    return (
+        "implemented as our designs through the same autopilot (Eqs. 5–6) and ±20 clipping, "
+        "since Li et al. (2015b)'s equations and gains are not in the paper: `pid` — per "
+        "axis v = −K_p e − K_i ∫e − K_d •̇ (derivative on the measurement), anti-windup by "
+        f"conditional integration, K_p = {_tuple(pid.get('kp', ()))}, K_i = "
+        f"{_tuple(pid.get('ki', ()))}, K_d = {_tuple(pid.get('kd', ()))} for (ε, ψ, θ); `smc` "
+        "(the paper's adaptive SMC, sign switching) and `smc-boundary` (sat(s/Φ), Φ = "
+        f"{_tuple(smc.get('phi', ()))} rad/s) — s = ė + λ e, v = −K s − k̂ sgn(s), adaptive "
+        f"switching gain dk̂/dt = γ max(|s| − δ, 0) ≤ k_max, λ = {_tuple(smc.get('lam', ()))}, "
+        f"K = {_tuple(smc.get('K', ()))}, γ = {_tuple(smc.get('gamma', ()))}, k_max = "
+        f"{_tuple(smc.get('k_max', ()))} N, δ = {_tuple(smc.get('dead_zone', ()))} rad/s; plus "
+        "`lqr` with integral action on the linearisation about hover (not in the paper). The "
+        "laws and how the gains were chosen are in the module docstrings of "
+        f"`heli3dof.controllers.pid`, `.smc`, `.lqr`; {ran}."
+    )
+
+
+def interpretation_rows(
+    runs: list[Run], compared: dict[str, dict] | None = None
+) -> list[list[str]]:
+    """DESIGN.md §3, row by row, with what the code actually does (read off the objects);
+    ``compared``: the comparison rows (``comparison_rows``), if the comparison was run."""
     from .controllers.autopilot import SATURATIONS, THETA_DERIVATIVES
 
     by_name = {r.scenario.name: r for r in runs}
@@ -731,8 +1014,7 @@ def interpretation_rows(runs: list[Run]) -> list[list[str]]:
          "records states only at the samples, not on the RK4 substep grid DESIGN names. "
          "σ_c = Σ Δt (v1² + v2² + u2²) of the clipped, held signals (exact for the hold)."],
         ["PID and adaptive SMC", "our designs through the same autopilot",
-         f"not implemented yet (controllers available: {', '.join(sorted(CONTROLLERS))}); see "
-         "the section on Fig. 9 and Table 2."],
+         _baselines_text(compared)],
         ["(not in §3) controller gains", "Sec. 4.1",
          f"η = {list(cfg.get('eta', []))}, K = {list(cfg.get('K', []))} for (ε, ψ, θ), "
          f"Γ = {list(cfg.get('gamma', []))} for (P_ε,1, P_ε,2, P_ψ, P_θ), fs = {fs:g} Hz."],
@@ -818,15 +1100,30 @@ def _lyapunov_section(runs: list[Run], figures: dict[str, str]) -> str:
     return "\n".join(text)
 
 
+def _effort_scale(sc) -> tuple[float, float, float]:
+    """(limit [N], bound 3·limit²·T [N² s], hover cost (G/L_a)² [N²]) of a scenario."""
+    c = sc.controller
+    cfg = dataclasses.asdict(c) if dataclasses.is_dataclass(c) else {}
+    limit = float(cfg.get("limit", 20.0))
+    return limit, 3 * limit**2 * sc.duration, sc.plant.hover_thrust**2
+
+
+def _hover_text(sc) -> str:
+    """Why an absolute σ_c cannot be matched: the bound from the limits and the hover cost."""
+    limit, bound, hover = _effort_scale(sc)
+    return (
+        f"With |v1|, |v2|, |u2| ≤ {limit:g} N, σ_c ≤ 3·{limit:g}²·T = {_fmt(bound, 4)} N² s for "
+        f"T = {sc.duration:g} s, and holding the hover alone costs v1² = (G/L_a)² = "
+        f"{hover:.3g} N² per second, {_fmt(hover * sc.duration, 3)} N² s over the run."
+    )
+
+
 def _table2_section(runs: list[Run]) -> str:
     nominal = next((r for r in runs if r.scenario.name == "nominal"), None)
     if nominal is None:
         return "The nominal preset was not run."
     m, sc = nominal.measured, nominal.scenario
-    cfg = dataclasses.asdict(sc.controller) if dataclasses.is_dataclass(sc.controller) else {}
-    limit = float(cfg.get("limit", 20.0))
-    bound = 3 * limit**2 * sc.duration
-    hover = sc.plant.hover_thrust**2
+    hover = _effort_scale(sc)[2]
     rows = [
         ["σ_e [rad² s]", _fmt(PAPER_TABLE2["sigma_e"]), _fmt(m.get("sigma_e"), 4),
          " + ".join(_fmt(m.get(f"sigma_e_{a}")) for a in AXES) + " (ε + ψ + θ)"],
@@ -839,19 +1136,250 @@ def _table2_section(runs: list[Run]) -> str:
             "",
             f"The paper states neither the run length nor the reference amplitudes behind "
             f"Table 2, so only the order of magnitude can be compared. Our nominal run lasts "
-            f"{sc.duration:g} s. With |v1|, |v2|, |u2| ≤ {limit:g} N, σ_c ≤ 3·{limit:g}²·T = "
-            f"{_fmt(bound, 4)} N² s for T = {sc.duration:g} s, and holding the hover alone "
-            f"costs v1² = (G/L_a)² = {hover:.3g} N² per second, {_fmt(hover * sc.duration, 3)} "
-            f"N² s over the run. The paper's 1.4×10⁴ therefore implies either a far longer run "
-            f"(≈ {PAPER_TABLE2['sigma_c'] / hover:.0f} s of hovering) or control signals near "
-            f"their limits for most of {sc.duration:g} s.",
+            f"{sc.duration:g} s. {_hover_text(sc)} The paper's 1.4×10⁴ therefore implies either "
+            f"a far longer run (≈ {PAPER_TABLE2['sigma_c'] / hover:.0f} s of hovering) or "
+            f"control signals near their limits for most of {sc.duration:g} s. The PID and SMC "
+            "columns of Table 2 are in Section 2.",
         ]
     )
 
 
-def render_report(runs: list[Run], figures: dict[str, str]) -> str:
-    """report.md from the runs and the figure files (name -> relative path)."""
+def comparison_rows(comparison, scenario: str = COMPARISON_PRESET) -> dict[str, dict]:
+    """Controller -> its row of ``comparison`` (a ``heli3dof.compare.Comparison``) on
+    ``scenario``, with what the comparison judges and Section 2 read off the result added:
+    final errors (largest |e| over the last FINAL_WINDOW s), total variations of θ* and θ
+    [rad], the run length [s] and the controller configuration."""
+    out = {}
+    for row in comparison.rows:
+        if row["scenario"] != scenario:
+            continue
+        result = comparison.results[(scenario, row["controller"])]
+        t, e, n = result.t, result.errors, result.t.size
+        final = t >= t[-1] - FINAL_WINDOW - 1e-9 if n else np.zeros(0, bool)
+        r = dict(row)
+        for i, axis in enumerate(AXES):
+            r[f"final_abs_e_{axis}"] = _max(np.abs(e[final, i]))
+        r["final_abs_e"] = _max([r[f"final_abs_e_{a}"] for a in AXES])
+        theta_star = result.signals.get("theta_star", np.zeros(n))
+        r["theta_star_variation"] = float(np.abs(np.diff(theta_star)).sum())
+        r["theta_variation"] = float(np.abs(np.diff(result.x[:, 2])).sum()) if n else 0.0
+        r["theta_range"] = (_min(result.x[:, 2]), _max(result.x[:, 2]))
+        v1 = result.signals.get("v1", np.zeros(n))
+        signs = np.sign(v1[v1 != 0])
+        r["v1_sign_changes"] = int(np.count_nonzero(np.diff(signs))) if signs.size else 0
+        r["min_v1"] = _min(v1)
+        v2 = result.signals.get("v2", np.zeros(n))
+        power = v1**2 + v2**2 + result.u[:, 1] ** 2 if n else np.zeros(0)
+        r["final_effort_rate"] = float(np.mean(power[final])) if final.any() else math.nan
+        r["duration"] = float(result.meta.get("duration", t[-1] if n else math.nan))
+        r["config"] = dict(result.meta.get("controller_config") or {})
+        out[row["controller"]] = r
+    return out
+
+
+def _tuple(values, digits: int = 4) -> str:
+    return "(" + ", ".join(_fmt(v, digits) for v in values) + ")"
+
+
+def _laws(rows: dict[str, dict], plant) -> list[str]:
+    """One line per controller of the comparison: its law and the gains it ran with."""
+    from .params import PLANT_PRESETS
+
+    out = []
+    for name, row in rows.items():
+        c = row.get("config", {})
+        if name == "adaptive":
+            out.append(
+                "- **adaptive** (the paper's, Eqs. 7–12): s = ė + η e, v = Υᵀ P̂ − K s, "
+                f"dP̂/dt = −Γ Υ s (forward Euler), P̂(0) = {_tuple(c.get('p_hat0', ()))}; "
+                f"η = {_tuple(c.get('eta', ()))}, K = {_tuple(c.get('K', ()))} for (ε, ψ, θ), "
+                f"Γ = {_tuple(c.get('gamma', ()))} (Sec. 4.1)."
+            )
+        elif name == "pid":
+            d = ("•̇ (derivative on the measurement)" if c.get("derivative") == "measurement"
+                 else "ė (derivative on the error)")  # fmt: skip
+            out.append(
+                f"- **pid** (ours): v = −K_p e − K_i ∫e dt − K_d {d}, anti-windup by "
+                "conditional integration (an integrator holds while its output is clipped and "
+                f"the error pushes it further into the limit); K_p = {_tuple(c.get('kp', ()))}, "
+                f"K_i = {_tuple(c.get('ki', ()))}, K_d = {_tuple(c.get('kd', ()))} for "
+                "(ε, ψ, θ)."
+            )
+        elif name in ("smc", "smc-boundary"):
+            sign = c.get("switching") == "sign"
+            switch = "sgn(s)" if sign else f"sat(s/Φ), Φ = {_tuple(c.get('phi', ()))} rad/s"
+            role = ", the boundary-layer variant the paper suggests"
+            if name == "smc":
+                role = ", the paper's adaptive SMC: the discontinuous law, as Fig. 9a chatters"
+            out.append(
+                f"- **{name}** (ours{role}): s = ė + λ e, v = −K s − k̂ {switch}, "
+                "dk̂/dt = γ·max(|s| − δ, 0) with 0 ≤ k̂ ≤ k_max (adaptive switching gain), "
+                f"k̂(0) = 0; λ = {_tuple(c.get('lam', ()))}, K = {_tuple(c.get('K', ()))}, "
+                f"γ = {_tuple(c.get('gamma', ()))}, k_max = {_tuple(c.get('k_max', ()))} N, "
+                f"δ = {_tuple(c.get('dead_zone', ()))} rad/s for (ε, ψ, θ)."
+            )
+        elif name == "lqr":
+            model = c.get("model", "?")
+            same = model in PLANT_PRESETS and PLANT_PRESETS[model] == plant
+            knows = (" — the simulated plant's own parameters, so the LQR knows the model the "
+                     "adaptive controller has to learn" if same else "")  # fmt: skip
+            out.append(
+                "- **lqr** (ours, not in the paper; the Quanser lab manual's design): "
+                "[u1 − u1₀, u2] = −K z with z = [e_ε, e_ψ, θ, ė_ε, ė_ψ, θ̇, ∫e_ε, ∫e_ψ], "
+                "K from the Riccati equation of the linearisation about hover (u1₀ = −G/L_a) "
+                f"of the model preset {model!r}{knows}; Q = diag{_tuple(c.get('q', ()))}, "
+                f"R = diag{_tuple(c.get('r', ()))}, u1 and u2 clipped at ±"
+                f"{_fmt(c.get('limit'))} N with the integrators held meanwhile. It sets u1, "
+                "u2 directly and has no θ* (e_θ ≡ 0), so it is compared on σ_e of ε + ψ."
+            )
+        else:
+            out.append(f"- **{name}**: configuration {c}.")
+    return out
+
+
+def _comparison_section(rows: dict[str, dict], numbered, runs: list[Run]) -> str:
+    """Section 2. ``numbered``: (claim number, claim, verdict) of the comparison claims."""
+    if not rows:
+        return "The comparison was not run (no baseline numbers in this report)."
+    from .scenarios import PRESETS
+
+    sc = next((r.scenario for r in runs if r.scenario.name == COMPARISON_PRESET), None)
+    sc = sc or PRESETS[COMPARISON_PRESET]
+    names = list(rows)
+    text = [
+        f"The `{COMPARISON_PRESET}` preset ({sc.duration:g} s, the reference of Section 3) is "
+        f"run once with each of {', '.join(f'`{n}`' for n in names)} "
+        "(`heli3dof.compare.run_comparison`; every metric in `compare.csv` and `compare.md`, "
+        f"the Fig. 9 panels in `{COMPARISON_FIGURE}`, Section 6). The paper compares with “a "
+        "conventional PID controller and the adaptive sliding-mode controller (SMC) presented "
+        "in Li et al. (2015b)” but prints neither their equations nor their gains. **The PID "
+        "gains and the SMC law and its gains are therefore ours**, not Li et al.'s; the "
+        "module docstrings of `heli3dof.controllers.pid`, `.smc` and `.lqr` state each law "
+        "and how its gains were chosen: PID's roll gains are the paper's feedback part "
+        "(K_p = K_ε η_ε) with an integrator for the hover thrust, its yaw and pitch gains come "
+        "from a grid as a design that keeps control in all six presets; the SMC uses the "
+        "paper's surfaces and linear gains (slower yaw surface λ_ψ = 3) with switching-gain "
+        "bounds from a small grid, the best σ_e of the boundary-layer designs that keep "
+        "control in all six presets, and the sign version shares those gains. PID and SMC act "
+        "through the same autopilot (Eqs. 5–6) and the same ±20 clipping of v1, v2, u2 as the "
+        "proposed controller.",
+        "",
+        "Laws per axis • ∈ {ε, ψ, θ}, e = • − •* (the pitch axis against the command θ_c "
+        "built from θ* of Eq. 6), as run:",
+        "",
+        *_laws(rows, sc.plant),
+        "",
+        "### Table 2 beside ours",
+        "",
+    ]
+    head = ["controller", "Table 2 column", "σ_e paper", "σ_e ours", "σ_e ours, ε+ψ",
+            "σ_e ours, θ", "σ_c paper", "σ_c ours", "σ_c ours, v2+u2",
+            "control variation [N]", "final max |e| [rad]", "kept control"]  # fmt: skip
+    table = []
+    for name, r in rows.items():
+        paper = PAPER_TABLE2_ALL.get(name, (None, None))
+        table.append([
+            name, PAPER_COLUMNS.get(name, "— (ours)"), _fmt(paper[0]), _fmt(r["sigma_e"], 4),
+            _fmt(r["sigma_e_eps_psi"], 4), _fmt(r["sigma_e_theta"], 4), _fmt(paper[1]),
+            _fmt(r["sigma_c"], 4), _fmt(r["sigma_c_v2"] + r["sigma_c_u2"], 4),
+            _fmt(r["control_variation"], 4), _fmt(r["final_abs_e"]),
+            "yes" if r["success"] else f"no: {r['message']}",
+        ])  # fmt: skip
+    text += [_table(head, table), "", "Ratios to the proposed method:", ""]
+    base = rows.get("adaptive")
+    ratio_rows = []
+    for key, label in (("sigma_e", "σ_e"), ("sigma_c", "σ_c")):
+        paper = paper_ratios(key)
+        for name in names:
+            if name == "adaptive" or base is None:
+                continue
+            ours = _ratio(rows[name][key], base[key])
+            eps_psi = _ratio(rows[name]["sigma_e_eps_psi"], base["sigma_e_eps_psi"])
+            ratio_rows.append([
+                f"{label} {name}/adaptive", _fmt(paper.get(name)),
+                "– (no θ*)" if key == "sigma_e" and name in NO_THETA_STAR else _fmt(ours),
+                _fmt(eps_psi) if key == "sigma_e" else "–",
+            ])  # fmt: skip
+    text += [_table(["ratio", "paper", "ours", "ours on σ_e of ε+ψ"], ratio_rows), ""]
+    text += [
+        "### Verdicts",
+        "",
+        "Claims of Sec. 4.2.5 and Table 2, decided by code from the numbers above (also in "
+        "the claims table of Section 1, same numbers):",
+        "",
+        _table(
+            ["#", "paper", "test", "measured", "verdict"],
+            [[i, f"“{c.quote}”", c.test, v.measured, f"**{v.verdict}**"] for i, c, v in numbered],
+        ),
+        "",
+    ]
+    notes = []
+    s, a = rows.get("smc"), rows.get("adaptive")
+    if s and a and s["success"]:
+        share = _ratio(s["sigma_e_theta"], s["sigma_e"])
+        lo, hi = s["theta_range"]
+        notes.append(
+            f"The sign SMC's σ_e is {_pct(share)} pitch error e_θ = θ − θ*. Its switching term "
+            f"drives v1 across zero {s['v1_sign_changes']} times (down to {_fmt(s['min_v1'])} N, "
+            f"against the {_fmt(sc.plant.hover_thrust)} N hover thrust; proposed: "
+            f"{a['v1_sign_changes']} times), and θ* = atan(v2/(cos ε·v1)) — an atan, not atan2 "
+            "(Section 3) — flips sign with v1: θ* travels "
+            f"{_fmt(s['theta_star_variation'])} rad in total against "
+            f"{_fmt(s['theta_variation'])} rad of θ (proposed: {_fmt(a['theta_star_variation'])} "
+            f"and {_fmt(a['theta_variation'])}). The pitch loop, clipped in "
+            f"{_pct(s['saturation_fraction'])} of the samples, swings θ over "
+            f"[{_fmt(lo)}, {_fmt(hi)}] rad chasing it. On roll and yaw alone its σ_e is "
+            f"{_fmt(_ratio(s['sigma_e_eps_psi'], a['sigma_e_eps_psi']))}× the proposed "
+            f"method's (paper, full σ_e: {_fmt(paper_ratios('sigma_e')['smc'])}×). Our SMC is "
+            "not Li et al.'s, so neither number tests their controller."
+        )
+    p = rows.get("pid")
+    if p and a and p["success"] and a["success"]:
+        back = _ratio(a["sigma_c"], p["sigma_c"])
+        notes.append(
+            f"σ_c is dominated by v1, which must carry the hover thrust: v1 gives "
+            f"{_pct(_ratio(a['sigma_c_v1'], a['sigma_c']))} of the proposed method's σ_c and "
+            f"{_pct(_ratio(p['sigma_c_v1'], p['sigma_c']))} of PID's. The ±{EFFORT_EQUAL:.0%} "
+            f"test reads PID/proposed; read the other way (proposed/PID = "
+            f"{_fmt(back)}) the same numbers are "
+            f"{'inside' if abs(back - 1) <= EFFORT_EQUAL else 'outside'} the band."
+        )
+    if a and all(n in rows for n in PAPER_THREE):
+        rate = {n: rows[n]["sigma_c"] / rows[n]["duration"] for n in PAPER_THREE}
+        need = {n: PAPER_TABLE2_ALL[n][1] / rate[n] for n in PAPER_THREE}
+        hover = _effort_scale(sc)[2]
+        notes.append(
+            f"Absolute σ_c cannot match, as for the proposed method in Section 1: the paper "
+            f"gives no run length and no reference amplitudes. {_hover_text(sc)} At our average "
+            "rates σ_c/T, reaching the paper's values would take runs of "
+            + ", ".join(
+                f"{_fmt(need[n])} s ({_name(n)}, {_fmt(rate[n])} N²/s)" for n in PAPER_THREE
+            )  # fmt: skip
+            + f" (hovering alone: {_fmt(PAPER_TABLE2['sigma_c'] / hover)} s for 1.4×10⁴). The "
+            "lengths disagree, so no single run length of this reference reproduces the σ_c "
+            "row. Over the last "
+            f"{FINAL_WINDOW:g} s the integrand v1² + v2² + u2² averages "
+            + ", ".join(
+                f"{_fmt(rows[n]['final_effort_rate'])} N² ({_name(n)})" for n in PAPER_THREE
+            )  # fmt: skip
+            + ": quiet time added to the run pushes PID/proposed towards the ratio of those "
+            "rates (the paper's 1.0 if both only hover) and SMC/proposed towards "
+            f"{_fmt(_ratio(rows['smc']['final_effort_rate'], a['final_effort_rate']))} (paper "
+            f"{_fmt(paper_ratios('sigma_c')['smc'])}). σ_e does not scale with T: it accrues "
+            "after reference changes and, for the proposed method, shrinks as P̂ converges."
+        )
+    for note in notes:
+        text += [note, ""]
+    return "\n".join(text).rstrip()
+
+
+def render_report(runs: list[Run], figures: dict[str, str], comparison=None) -> str:
+    """report.md from the runs, the figure files (name -> relative path) and the
+    controller comparison (a ``heli3dof.compare.Comparison``, or None: not run)."""
     measured = {r.scenario.name: r.measured for r in runs}
+    rows = comparison_rows(comparison) if comparison is not None else {}
+    if rows:
+        measured[COMPARISON] = rows
     verdicts = assess(measured)
     lines = [
         "# Reproduction report: Adaptive Control of a 3-DOF Helicopter Under Structured and "
@@ -869,6 +1397,13 @@ def render_report(runs: list[Run], figures: dict[str, str]) -> str:
         sc, m = run.scenario, run.measured
         state = "kept control" if m["success"] else f"**lost control** ({m['message']})"
         lines.append(f"- `{sc.name}` ({sc.figure or 'no figure'}): {sc.description} — {state}.")
+    if rows:
+        lost = [n for n, r in rows.items() if not r["success"]]
+        state = f"**lost control**: {', '.join(lost)}" if lost else "all kept control"
+        lines.append(
+            f"- `{COMPARISON}` ({COMPARISON_SOURCE}): the `{COMPARISON_PRESET}` preset with "
+            f"each of {', '.join(rows)} (Section 2) — {state}."
+        )
     lines += [
         "",
         "## 1. Claims of Section 4 and what we measured",
@@ -879,12 +1414,13 @@ def render_report(runs: list[Run], figures: dict[str, str]) -> str:
         "of Section 3 of this report. A run that lost control fails every claim made on it.",
         "",
     ]
-    rows = [
+    claim_rows = [
         [i + 1, c.experiment, c.source, f"“{c.quote}”", c.test, v.measured, f"**{v.verdict}**"]
         for i, (c, v) in enumerate(verdicts)
     ]
+    numbered = [(i + 1, c, v) for i, (c, v) in enumerate(verdicts) if c.experiment == COMPARISON]
     lines.append(
-        _table(["#", "experiment", "source", "paper", "test", "measured", "verdict"], rows)
+        _table(["#", "experiment", "source", "paper", "test", "measured", "verdict"], claim_rows)
     )
     lines += ["", "Verdict per experiment (the worst of its claims):", ""]
     per_exp = []
@@ -892,6 +1428,10 @@ def render_report(runs: list[Run], figures: dict[str, str]) -> str:
         name = run.scenario.name
         mine = [v.verdict for c, v in verdicts if c.experiment == name]
         per_exp.append([name, run.scenario.figure, _fmt(run.measured["success"]), worst(mine)])
+    if rows:
+        mine = [v.verdict for c, v in verdicts if c.experiment == COMPARISON]
+        kept = all(r["success"] for r in rows.values())
+        per_exp.append([COMPARISON, COMPARISON_SOURCE, _fmt(kept), worst(mine)])
     lines.append(_table(["experiment", "paper figure", "kept control", "verdict"], per_exp))
     counts = {k: sum(v.verdict == k for _, v in verdicts) for k in (HOLDS, CAVEAT, FAILS)}
     lines += [
@@ -913,7 +1453,14 @@ def render_report(runs: list[Run], figures: dict[str, str]) -> str:
         f"- sine: max |e| after {PRECISION_SKIP:g} s < {PRECISION_HOLDS} rad holds, < "
         f"{PRECISION_CAVEAT} rad holds with a caveat;",
         f"- Table 2: within a factor {TABLE2_FACTOR:g} holds with a caveat (the setup is "
-        "unknown), otherwise does not hold.",
+        "unknown), otherwise does not hold; the same for the PID/proposed and SMC/proposed "
+        "ratios;",
+        f"- comparison: ranking by σ_e and σ_c of the paper's three controllers (adaptive, "
+        f"pid, smc = sign SMC); “equal control effort”: σ_c of PID within ±{EFFORT_EQUAL:.0%} "
+        f"of the proposed method's (a caveat when σ_c of v2 + u2 differs by more than a "
+        f"factor {TABLE2_FACTOR:g}); errors “to zero”: final |e| < {TOL} rad; chattering: "
+        f"control variation of smc ≥ {CHATTER_HOLDS:g}× smc-boundary's (caveat ≥ "
+        f"{CHATTER_CAVEAT:g}×); lqr (no θ*) compared on σ_e of ε + ψ.",
         "",
         "### Runs that lost control",
         "",
@@ -934,11 +1481,7 @@ def render_report(runs: list[Run], figures: dict[str, str]) -> str:
         "",
         "## 2. Comparison with PID and adaptive SMC (Fig. 9, Table 2)",
         "",
-        "This section comes with the baseline controllers (PID and the adaptive sliding-mode "
-        "controller of Li et al. 2015b, designed through the same autopilot), which this "
-        "version does not implement yet. Until then the PID and adaptive-SMC columns of "
-        "Table 2 (σ_e = 0.40 and 0.76, σ_c = 1.4×10⁴ and 2.3×10⁴) and Fig. 9 are not "
-        "reproduced, and no baseline numbers are given.",
+        _comparison_section(rows, numbered, runs),
         "",
         "## 3. Interpretation choices",
         "",
@@ -947,7 +1490,7 @@ def render_report(runs: list[Run], figures: dict[str, str]) -> str:
         "",
         _table(
             ["open point", "DESIGN.md §3 (paper preset)", "as implemented"],
-            interpretation_rows(runs),
+            interpretation_rows(runs, rows),
         ),
         "",
         "## 4. Lyapunov function (Theorem 1)",
@@ -970,6 +1513,9 @@ def render_report(runs: list[Run], figures: dict[str, str]) -> str:
         "disturbances": "Fig. 6 — 1 rad state jumps on yaw, pitch and roll",
         "mass": "Fig. 7 — tracking errors and control signals, mass doubled and halved",
         "initial-conditions": "Fig. 8 — initial conditions ε = ψ = θ = 0.25 rad",
+        "comparison": "Fig. 9 — nominal reference, tracking errors (left) and control signals "
+        "(right) per controller: the paper's (a) adaptive SMC is our smc, (b) PID our pid, "
+        "(c) adaptive control our adaptive; smc-boundary and lqr are ours only",
         "sine": "Fig. 10 — sine references",
         "lyapunov_nominal": "V and V_weighted along the nominal run, saturated samples shaded",
     }
@@ -984,16 +1530,23 @@ def render_report(runs: list[Run], figures: dict[str, str]) -> str:
         "V, V_weighted);",
         "- `<experiment>.json`: metadata (scenario, controller configuration, plant, true "
         "parameters, version), success, message and metrics;",
-        "- `metrics.csv`, `metrics.md`: the metrics above, one row per experiment.",
+        "- `metrics.csv`, `metrics.md`: the metrics above, one row per experiment;",
+        "- `compare.csv`, `compare.md`: the comparison of Section 2, one row per controller "
+        "(σ_e and σ_c with their parts, σ_e of ε + ψ, max |e|, saturation, control variation).",
         "",
     ]
     return "\n".join(lines)
 
 
-def _figures(runs: list[Run]) -> dict[str, tuple[str, Callable[[], object]]]:
-    """Figure key -> (file name, builder) for the runs present."""
+def _figures(runs: list[Run], comparison=None) -> dict[str, tuple[str, Callable[[], object]]]:
+    """Figure key -> (file name, builder) for the runs (and comparison) present."""
     by_name = {r.scenario.name: r for r in runs}
     out: dict[str, tuple[str, Callable]] = {}
+    compared = comparison.by_scenario().get(COMPARISON_PRESET) if comparison else None
+    if compared:
+        title = f"Fig. 9, {COMPARISON_PRESET} reference"
+        out["comparison"] = (COMPARISON_FIGURE,
+                             partial(plots.comparison_figure, compared, title=title))  # fmt: skip
     if "nominal" in by_name:
         nominal = by_name["nominal"].result
         build = partial(plots.reference_figure, nominal, title="Fig. 3: desired trajectories")
@@ -1024,12 +1577,13 @@ def _figures(runs: list[Run]) -> dict[str, tuple[str, Callable[[], object]]]:
             plots.lyapunov_figure, by_name["nominal"].result,
             title="Lyapunov functions of Theorem 1, nominal run"))  # fmt: skip
     order = ["reference", "nominal", "estimates", "disturbances", "mass", "initial-conditions",
-             "sine", "lyapunov_nominal"]  # fmt: skip
+             "comparison", "sine", "lyapunov_nominal"]  # fmt: skip
     return dict(sorted(out.items(), key=lambda kv: order.index(kv[0]) if kv[0] in order else 99))
 
 
-def write_outputs(out_dir, runs: list[Run], *, progress=None) -> Path:
-    """Series, metrics, figures and report.md of ``runs`` into ``out_dir``; the report path."""
+def write_outputs(out_dir, runs: list[Run], *, comparison=None, progress=None) -> Path:
+    """Series, metrics, figures and report.md of ``runs`` (and compare.csv, compare.md and
+    fig9_comparison.png of ``comparison``) into ``out_dir``; returns the report path."""
     say = progress or (lambda msg: None)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -1044,15 +1598,19 @@ def write_outputs(out_dir, runs: list[Run], *, progress=None) -> Path:
         writer.writerows(rows)
     with atomic_write(out / "metrics.md") as fh:
         fh.write("# Metrics\n\n" + metrics_markdown(runs))
+    if comparison is not None:
+        from .compare import write_comparison
+
+        write_comparison(comparison, out, figures=False)
     figures = {}
-    for key, (file, build) in _figures(runs).items():
+    for key, (file, build) in _figures(runs, comparison).items():
         start = time.perf_counter()
         plots.save_png(build(), out / file)
         figures[key] = file
         say(f"figure {file} ({time.perf_counter() - start:.1f} s)")
     path = out / "report.md"
     with atomic_write(path) as fh:
-        fh.write(render_report(runs, figures))
+        fh.write(render_report(runs, figures, comparison))
     say(f"wrote {path}")
     return path
 
@@ -1076,10 +1634,32 @@ def run_presets(presets=None, *, progress=None) -> list[Run]:
     return runs
 
 
+def run_nominal_comparison(controllers=None, *, progress=None):
+    """Fig. 9 / Table 2: every controller (default: compare.DEFAULT_CONTROLLERS) on the
+    nominal preset, with its controller defaults; a ``heli3dof.compare.Comparison``."""
+    from .compare import DEFAULT_CONTROLLERS, run_comparison
+    from .scenarios import PRESETS
+
+    say = progress or (lambda msg: None)
+    controllers = DEFAULT_CONTROLLERS if controllers is None else controllers
+    start = time.perf_counter()
+    comparison = run_comparison([PRESETS[COMPARISON_PRESET]], controllers)
+    lost = [r["controller"] for r in comparison.rows if not r["success"]]
+    say(
+        f"{COMPARISON}: {', '.join(controllers)} on {COMPARISON_PRESET}, "
+        f"{'lost control: ' + ', '.join(lost) if lost else 'all ok'} "
+        f"({time.perf_counter() - start:.2f} s)"
+    )
+    return comparison
+
+
 def reproduce(out_dir, *, progress=None) -> Path:
-    """Run every preset once and write the series, metrics, figures and report into
-    ``out_dir``; returns the path of report.md. ``progress`` gets one-line status messages."""
-    return write_outputs(out_dir, run_presets(progress=progress), progress=progress)
+    """Run every preset once and the controller comparison on the nominal preset, and write
+    the series, metrics, comparison tables, figures and report into ``out_dir``; returns the
+    path of report.md. ``progress`` gets one-line status messages."""
+    runs = run_presets(progress=progress)
+    comparison = run_nominal_comparison(progress=progress)
+    return write_outputs(out_dir, runs, comparison=comparison, progress=progress)
 
 
 __all__ = [
@@ -1089,17 +1669,28 @@ __all__ = [
     "Verdict",
     "assess",
     "diagnose_failure",
+    "comparison_rows",
+    "judge_chattering",
     "judge_disturbance",
+    "judge_equal_effort",
+    "judge_errors_to_zero",
     "judge_estimates",
+    "judge_highest_smc_effort",
+    "judge_highest_smc_tracking",
     "judge_initial",
     "judge_initial_saturation",
+    "judge_lowest_tracking",
     "judge_precision",
     "judge_saturation",
+    "judge_smc_residual",
     "judge_table2",
+    "judge_table2_ratios",
     "judge_tracking",
     "measure",
+    "paper_ratios",
     "render_report",
     "reproduce",
+    "run_nominal_comparison",
     "run_presets",
     "write_outputs",
 ]
