@@ -400,3 +400,77 @@ def test_command_filter_closed_form_equals_matrix_exponential(w, dt):
     m = scipy.linalg.expm(a * dt)
     expected = [m[0, 0], m[0, 1], m[1, 0], m[1, 1], m[0, 2], m[1, 2]]
     np.testing.assert_allclose(command_filter_matrices(w, dt), expected, rtol=1e-12, atol=1e-13)
+
+
+# ---------------------------------------------------------------- robust options (issue 4)
+
+
+def _one_step(controller, y, r):
+    state = controller.init(DT)
+    u, new, sig = controller.step(0.0, y, r, state)
+    return u, new, dict(zip(controller.signal_names, sig, strict=True))
+
+
+def test_robust_options_default_to_the_paper():
+    c = AdaptiveController()
+    assert c.min_v1 == -np.inf and c.leakage == 0.0 and not c.pause_when_saturated
+    assert c.pitch_limit == np.inf and c.pitch_rate_limit == np.inf
+    assert c.p_min == (-np.inf,) * 4 and c.p_max == (np.inf,) * 4
+
+
+def test_thrust_floor_keeps_v1_positive_and_pitch_continuous():
+    # Roll far above its reference: the paper's law asks for negative thrust (v1 < 0).
+    y, r = np.array([0.3, 0, 0, 0, 0, 0.0]), np.zeros(6)
+    _, _, paper = _one_step(AdaptiveController(saturation="none"), y, r)
+    assert paper["v1"] < 0
+    _, _, floored = _one_step(AdaptiveController(saturation="none", min_v1=0.5), y, r)
+    assert floored["v1"] == 0.5
+
+
+def test_pitch_limit_bounds_theta_star_and_u1_realises_v1():
+    y, r = np.zeros(6), np.array([0, 1.0, 0, 0, 0, 0.0])  # a large yaw error
+    c = AdaptiveController(saturation="none", pitch_limit=0.3, p_hat0=(1.5, -4.4, 1.5, 0.26))
+    (u1, _), _, sig = _one_step(c, y, r)
+    assert sig["theta_star"] == pytest.approx(0.3)  # ψ below ψ*: pitch up to turn
+    assert u1 * np.cos(0.3) == pytest.approx(sig["v1"], rel=1e-12)
+
+
+def test_pitch_rate_limit_bounds_the_command_rate():
+    c = AdaptiveController(theta_derivative="filter", pitch_rate_limit=0.5, filter_bandwidth=30.0)
+    state = c.init(DT)
+    rates = []
+    for k in range(100):
+        y, r = np.zeros(6), np.array([0, 1.0 if k else 0.0, 0, 0, 0, 0])
+        _, state, sig = c.step(k * DT, y, r, state)
+        rates.append(sig[c.signal_names.index("dtheta_cmd")])
+    assert max(abs(v) for v in rates) <= 0.5 + 1e-12
+    assert max(abs(v) for v in rates) == pytest.approx(0.5)  # the limit is reached
+
+
+def test_projection_keeps_estimates_in_the_box():
+    c = AdaptiveController(gamma=(1e3,) * 4, p_min=(0.1, -10, 0.1, 0.01), p_max=(5, 0, 5, 1))
+    y, r = np.array([0.2, -0.3, 0.1, 1.0, -2.0, 3.0]), np.array([0, 0.5, 0, 0, 3.0, -2.0])
+    _, new, _ = _one_step(c, y, r)
+    p = c.estimates(new)
+    assert np.all(p >= np.array(c.p_min)) and np.all(p <= np.array(c.p_max))
+    assert np.any(p == np.array(c.p_min)) or np.any(p == np.array(c.p_max))
+
+
+def test_pause_when_saturated_freezes_the_estimates():
+    y, r = np.array([0.3, 0, 0, 0, 0, 0.0]), np.zeros(6)  # saturates v1
+    _, new, sig = _one_step(AdaptiveController(pause_when_saturated=True), y, r)
+    assert sig["saturated"] == 1.0
+    np.testing.assert_array_equal(AdaptiveController.estimates(new), np.zeros(4))
+    _, moved, _ = _one_step(AdaptiveController(), y, r)
+    assert np.any(AdaptiveController.estimates(moved) != 0.0)
+
+
+def test_leakage_decays_estimates_without_excitation():
+    p0 = (1.0, -2.0, 0.5, 0.3)
+    c = AdaptiveController(leakage=2.0, p_hat0=p0, gamma=(0.1, 0.2, 0.3, 0.4))
+    # At rest on the reference with θ* = 0 every regressor·s product is zero but Υ_ε,2 s_ε.
+    y = np.zeros(6)
+    _, new, sig = _one_step(c, y, np.zeros(6))
+    expected = np.array(p0) - DT * np.array(c.gamma) * 2.0 * np.array(p0)
+    expected[1] -= DT * c.gamma[1] * (-1.0) * sig["s_eps"]
+    np.testing.assert_allclose(c.estimates(new), expected, rtol=1e-12)

@@ -19,6 +19,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from numba import njit
 
+from ..errors import ConfigError
+from ..validate import number, number_tuple
 from .autopilot import AUTOPILOT_SIZE, MEMORY_SIZE, limit_u2, realise
 from .base import AutopilotController
 
@@ -31,6 +33,8 @@ SIGNALS = (
 # Layout of the parameter vector ``cp`` after the autopilot block, and of the state ``cs``:
 # the pitch-command memory, then P̂ (4).
 _ETA, _K, _GAMMA = AUTOPILOT_SIZE, AUTOPILOT_SIZE + 3, AUTOPILOT_SIZE + 6
+# Robust options: v1 floor, pause flag, leakage, P̂ lower (4) and upper (4) bounds.
+_VMIN, _PAUSE, _LEAK, _PLO, _PHI = (AUTOPILOT_SIZE + 10 + i for i in (0, 1, 2, 3, 7))
 _PHAT = MEMORY_SIZE
 
 
@@ -51,6 +55,7 @@ def adaptive_step(cp, cs, y, r, sig):
     # Control law (11a, 11b), then saturation, Eqs. 5-6 and the pitch command.
     v1 = dd_eps_r * cs[_PHAT] + reg_g * cs[_PHAT + 1] - cp[_K] * s_e
     v2 = dd_psi_r * cs[_PHAT + 2] - cp[_K + 1] * s_p
+    v1 = max(v1, cp[_VMIN])  # thrust floor (−inf in the paper)
     v1, v2, u1, theta_star, th_c, dth_c, ddth_c, sat = realise(cp, cs[:MEMORY_SIZE], v1, v2, eps)
     # Pitch loop on θ* (7c, 9c, 11c).
     e_t, de_t = theta - th_c, d_theta - dth_c
@@ -62,11 +67,14 @@ def adaptive_step(cp, cs, y, r, sig):
     sig[7], sig[8], sig[9] = s_e, s_p, s_t
     for i in range(4):
         sig[10 + i] = cs[_PHAT + i]
-    # Adaptation law (12), forward Euler: the estimate used at this sample is P̂_k.
-    cs[_PHAT] -= dt * cp[_GAMMA] * dd_eps_r * s_e
-    cs[_PHAT + 1] -= dt * cp[_GAMMA + 1] * reg_g * s_e
-    cs[_PHAT + 2] -= dt * cp[_GAMMA + 2] * dd_psi_r * s_p
-    cs[_PHAT + 3] -= dt * cp[_GAMMA + 3] * dd_theta_r * s_t
+    # Adaptation law (12), forward Euler: the estimate used at this sample is P̂_k; robust
+    # options: paused while saturated, σ-leakage, projection onto [P_lo, P_hi].
+    if sat != 0.0 and cp[_PAUSE] != 0.0:
+        return u1, u2
+    grad = (dd_eps_r * s_e, reg_g * s_e, dd_psi_r * s_p, dd_theta_r * s_t)
+    for i in range(4):
+        p = cs[_PHAT + i] - dt * cp[_GAMMA + i] * (grad[i] + cp[_LEAK] * cs[_PHAT + i])
+        cs[_PHAT + i] = min(max(p, cp[_PLO + i]), cp[_PHI + i])
     return u1, u2
 
 
@@ -76,14 +84,24 @@ class AdaptiveController(AutopilotController):
 
     eta: reference-model bandwidths per axis (ε, ψ, θ) [1/s]; K: feedback gains per axis;
     gamma: adaptation gains for (P_ε,J, P_ε,G, P_ψ, P_θ); p_hat0: initial estimates (Eq. 10
-    order); the autopilot options (limit, saturation, θ* derivative) are documented in
-    ``AutopilotController``.
+    order); the autopilot options (limit, saturation, θ* derivative, pitch limits) are
+    documented in ``AutopilotController``.
+
+    Robust options, all off by default (the paper): min_v1 [N], a floor on v1 that keeps the
+    thrust positive (so S = +1 and θ* never flips); pause_when_saturated, no adaptation at
+    samples where a signal is clipped; leakage σ [1/s], dP̂/dt = −Γ(Υ s + σ P̂);
+    p_min / p_max, projection of P̂ onto a box (Eq. 10 order).
     """
 
     eta: tuple[float, float, float] = (40.0, 12.0, 16.0)
     K: tuple[float, float, float] = (25.0, 2.5, 3.0)
     gamma: tuple[float, float, float, float] = (4.5e-2, 0.3, 8e-3, 5e-2)
     p_hat0: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
+    min_v1: float = -math.inf
+    pause_when_saturated: bool = False
+    leakage: float = 0.0
+    p_min: tuple[float, float, float, float] = (-math.inf,) * 4
+    p_max: tuple[float, float, float, float] = (math.inf,) * 4
     name: str = field(default="adaptive", init=False)
 
     kind = KIND
@@ -92,8 +110,35 @@ class AdaptiveController(AutopilotController):
         ("eta", 3, "positive"), ("K", 3, "positive"), ("gamma", 4, "positive"), ("p_hat0", 4, None)
     )  # fmt: skip
 
+    def __post_init__(self):
+        super().__post_init__()
+        for key in ("p_min", "p_max"):
+            value = number_tuple(
+                getattr(self, key), f"adaptive controller {key}", 4, allow_inf=True
+            )
+            object.__setattr__(self, key, value)
+        if any(lo > hi for lo, hi in zip(self.p_min, self.p_max, strict=True)):
+            raise ConfigError(f"adaptive controller p_min {self.p_min} exceeds p_max {self.p_max}")
+        if not isinstance(self.pause_when_saturated, bool):
+            raise ConfigError(
+                f"pause_when_saturated must be true or false, got {self.pause_when_saturated!r}"
+            )
+        object.__setattr__(self, "min_v1", number(self.min_v1, "adaptive min_v1", allow_inf=True))
+        object.__setattr__(self, "leakage", number(self.leakage, "adaptive leakage", nonneg=True))
+
     def kernel(self, dt: float) -> tuple[int, np.ndarray, np.ndarray]:
-        cp = np.concatenate([self.autopilot_vector(dt), self.eta, self.K, self.gamma])
+        robust = [self.min_v1, float(self.pause_when_saturated), self.leakage]
+        cp = np.concatenate(
+            [
+                self.autopilot_vector(dt),
+                self.eta,
+                self.K,
+                self.gamma,
+                robust,
+                self.p_min,
+                self.p_max,
+            ]
+        )
         return KIND, cp, np.concatenate([np.zeros(MEMORY_SIZE), self.p_hat0])
 
     @staticmethod
