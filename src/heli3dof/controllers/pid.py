@@ -40,10 +40,9 @@ def _pid(cp, cs, axis, e, rate, rate_ref):
 
 
 @njit(cache=True)
-def _integrate(cs, axis, e, raw, applied, dt):
+def _integrate(cs, axis, e, raw, clipped, dt):
     """Conditional integration: hold while clipped and integrating would push further."""
-    pushes_further = raw != applied and (-e) * raw > 0.0
-    if not pushes_further:
+    if not (clipped and (-e) * raw > 0.0):
         cs[_INT + axis] += e * dt
 
 
@@ -61,9 +60,11 @@ def pid_step(cp, cs, y, r, sig):
     sig[0], sig[1], sig[2], sig[3], sig[4] = v1, v2, theta_star, sat, th_c
     for i in range(3):
         sig[5 + i] = cs[_INT + i]
-    _integrate(cs, 0, e_e, raw1, v1, dt)
-    _integrate(cs, 1, e_p, raw2, v2, dt)
-    _integrate(cs, 2, e_t, raw_u2, u2, dt)
+    # With saturation on (u1, u2) the roll and yaw outputs are clipped through u1.
+    thrust_clipped = cp[1] == 1.0 and sat != 0.0 and abs(u1) == cp[0]
+    _integrate(cs, 0, e_e, raw1, raw1 != v1 or thrust_clipped, dt)
+    _integrate(cs, 1, e_p, raw2, raw2 != v2 or thrust_clipped, dt)
+    _integrate(cs, 2, e_t, raw_u2, raw_u2 != u2, dt)
     return u1, u2
 
 

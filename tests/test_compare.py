@@ -1,0 +1,181 @@
+"""Controller comparison (Fig. 9, Table 2): table rows, written files and the CLI."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import subprocess
+import sys
+
+import pandas as pd
+import pytest
+
+from heli3dof import compare
+from heli3dof.cli import main
+from heli3dof.compare import COLUMNS, DEFAULT_CONTROLLERS, run_comparison, write_comparison
+from heli3dof.controllers import CONTROLLERS
+from heli3dof.scenarios import PRESETS
+
+NAMES = ("adaptive", "pid", "lqr")
+SHORT = 3.0
+PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
+
+
+def short_scenarios():
+    return [dataclasses.replace(PRESETS[n], duration=SHORT) for n in ("nominal", "sine")]
+
+
+@pytest.fixture(scope="module")
+def comparison():
+    return run_comparison(short_scenarios(), NAMES)
+
+
+def test_default_controllers_are_the_registry():
+    assert set(DEFAULT_CONTROLLERS) == set(CONTROLLERS)
+    assert DEFAULT_CONTROLLERS[0] == "adaptive"
+
+
+def test_run_comparison_rows_follow_the_columns(comparison):
+    rows = comparison.rows
+    assert len(rows) == 6
+    assert [(r["scenario"], r["controller"]) for r in rows] == [
+        (s, c) for s in ("nominal", "sine") for c in NAMES
+    ]
+    for row in rows:
+        assert list(row) == list(COLUMNS)
+        assert row["success"] is True and row["message"] == "completed"
+        assert row["sigma_e_eps_psi"] == row["sigma_e_eps"] + row["sigma_e_psi"]
+        parts = row["sigma_e_eps"] + row["sigma_e_psi"] + row["sigma_e_theta"]
+        assert row["sigma_e"] == pytest.approx(parts, rel=1e-14)
+        assert row["sigma_c"] == pytest.approx(
+            row["sigma_c_v1"] + row["sigma_c_v2"] + row["sigma_c_u2"], rel=1e-14
+        )
+        assert 0.0 <= row["saturation_fraction"] <= 1.0
+        assert all(math.isfinite(row[k]) for k in COLUMNS[4:])
+
+
+def test_rows_are_the_metrics_of_the_stored_runs(comparison):
+    scenarios = {s.name: s for s in short_scenarios()}
+    assert list(comparison.results) == [(r["scenario"], r["controller"]) for r in comparison.rows]
+    for row in comparison.rows:
+        result = comparison.results[(row["scenario"], row["controller"])]
+        assert result.meta["controller"] == row["controller"]
+        assert result.t[-1] == pytest.approx(SHORT)
+        m = result.metrics(scenarios[row["scenario"]].events())
+        for key in COLUMNS[4:]:
+            if key != "sigma_e_eps_psi":
+                assert row[key] == m[key], key
+    # LQR has no θ*: its pitch error is identically zero, so σ_e is its roll + yaw part.
+    for row in comparison.rows:
+        if row["controller"] == "lqr":
+            assert row["sigma_e_theta"] == 0.0 and row["max_abs_e_theta"] == 0.0
+            assert row["sigma_e"] == row["sigma_e_eps_psi"]
+    by = comparison.by_scenario()
+    assert list(by) == ["nominal", "sine"] and all(list(v) == list(NAMES) for v in by.values())
+
+
+def test_write_comparison_files(comparison, tmp_path):
+    paths = write_comparison(comparison, tmp_path / "out")
+    out = tmp_path / "out"
+    assert [p.name for p in paths] == [
+        "compare.csv", "compare.md", "compare_nominal.png", "compare_sine.png",
+    ]  # fmt: skip
+    table = pd.read_csv(out / "compare.csv")
+    assert len(table) == 6 and list(table.columns) == list(COLUMNS)
+    for row, (_, read) in zip(comparison.rows, table.iterrows(), strict=True):
+        assert read["scenario"] == row["scenario"] and read["controller"] == row["controller"]
+        assert bool(read["success"]) is row["success"]
+        for key in COLUMNS[4:]:
+            assert read[key] == pytest.approx(row[key], rel=1e-12, abs=1e-300), key
+    md = (out / "compare.md").read_text().splitlines()
+    assert len(md) == 2 + 6 and md[0].startswith("| scenario | controller |")
+    for line, row in zip(md[2:], comparison.rows, strict=True):
+        cells = [c.strip() for c in line.strip("|").split("|")]
+        assert cells[:3] == [row["scenario"], row["controller"], "yes"]
+        assert float(cells[3]) == pytest.approx(row["sigma_e"], rel=1e-3)
+    for name in ("compare_nominal.png", "compare_sine.png"):
+        data = (out / name).read_bytes()
+        assert data.startswith(PNG_MAGIC) and len(data) > 10_000
+    assert not [p for p in out.iterdir() if p.name.startswith(".")]  # no temporary files left
+
+
+def test_write_comparison_without_figures(comparison, tmp_path):
+    paths = write_comparison(comparison, tmp_path, figures=False)
+    assert sorted(p.name for p in paths) == ["compare.csv", "compare.md"]
+    assert not list(tmp_path.glob("*.png"))
+
+
+def test_markdown_reports_a_lost_run():
+    # The SMC sign law loses the half-mass helicopter at t = 4.22 s (measured).
+    run = dataclasses.replace(PRESETS["mass-half"], duration=6.0)
+    c = run_comparison([run], ("smc",))
+    (row,) = c.rows
+    assert row["success"] is False and "at t = 4.2" in row["message"]
+    assert "| no: pitch angle left its bound at t = 4.2" in compare.table_markdown(c.rows)
+
+
+# ---------------------------------------------------------------- CLI
+
+
+def short_files(tmp_path):
+    files = []
+    for base in ("nominal", "sine"):
+        path = tmp_path / f"{base}.toml"
+        path.write_text(f'base = "{base}"\nduration = {SHORT}\n')
+        files.append(str(path))
+    return files
+
+
+def test_cli_compare_json(tmp_path, capsys, comparison):
+    out = tmp_path / "cmp"
+    argv = ["compare", *short_files(tmp_path), "--controllers", "adaptive, pid,lqr"]
+    assert main([*argv, "--out", str(out), "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    rows = summary["rows"]
+    assert len(rows) == 6
+    assert [(r["scenario"], r["controller"]) for r in rows] == [
+        (s, c) for s in ("nominal", "sine") for c in NAMES
+    ]
+    assert all(list(r) == list(COLUMNS) for r in rows)
+    # Same scenarios (files with base = preset) and controllers as the library call: same rows.
+    for got, expected in zip(rows, comparison.rows, strict=True):
+        assert got == expected
+    expected_files = ["compare.csv", "compare.md", "compare_nominal.png", "compare_sine.png"]
+    assert summary["files"] == [str(out / f) for f in expected_files]
+    for f in summary["files"]:
+        assert (out / f.rsplit("/", 1)[-1]).stat().st_size > 0
+    assert len(pd.read_csv(out / "compare.csv")) == 6
+
+
+def test_cli_compare_prints_the_markdown_table(tmp_path, capsys):
+    files = short_files(tmp_path)[:1]
+    assert main(["compare", *files, "--controllers", "lqr"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert len(lines) == 3 and lines[2].startswith("| nominal | lqr | yes |")
+
+
+def run_cli(*args):
+    return subprocess.run(
+        [sys.executable, "-m", "heli3dof.cli", *args], capture_output=True, text=True, timeout=120
+    )
+
+
+@pytest.mark.parametrize("controllers", ["adaptive,bogus", ","])
+def test_cli_compare_unknown_controller_is_a_one_line_error(controllers):
+    done = run_cli("compare", "nominal", "--controllers", controllers)
+    assert done.returncode == 2
+    assert done.stdout == ""
+    lines = done.stderr.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in done.stderr
+    assert lines[0].startswith("heli3dof: error: unknown controller(s)")
+    if "bogus" in controllers:
+        assert "'bogus'" in lines[0]
+    for name in CONTROLLERS:
+        assert f"'{name}'" in lines[0]
+
+
+def test_cli_compare_unknown_scenario_is_a_one_line_error(capsys):
+    assert main(["compare", "no-such-preset", "--controllers", "pid"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "'no-such-preset'" in err[0] and "nominal" in err[0]
