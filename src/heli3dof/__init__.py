@@ -2,6 +2,7 @@
 
 import hashlib
 import os
+import shutil
 import tempfile
 from pathlib import Path
 
@@ -26,7 +27,11 @@ def _key_numba_cache_by_source() -> None:
         st = path.stat()
         digest.update(f"{path.relative_to(root)}:{st.st_size}:{st.st_mtime_ns};".encode())
     base = root / "__pycache__" if os.access(root, os.W_OK) else Path(tempfile.gettempdir())
-    numba.config.CACHE_DIR = str(base / f"heli3dof-numba-{digest.hexdigest()[:16]}")
+    current = base / f"heli3dof-numba-{digest.hexdigest()[:16]}"
+    if not current.exists():  # a new source version: drop the caches of earlier ones
+        for stale in base.glob("heli3dof-numba-*"):
+            shutil.rmtree(stale, ignore_errors=True)
+    numba.config.CACHE_DIR = str(current)
 
 
 _key_numba_cache_by_source()

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 from numba import njit, prange
@@ -60,7 +61,7 @@ class Limits:
         return np.array([self.max_roll, self.max_pitch, self.max_rate], float)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _state_status(x, limits):
     for i in range(6):
         if not math.isfinite(x[i]):
@@ -75,14 +76,14 @@ def _state_status(x, limits):
     return 0
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _apply_jumps(x, k, jumps):
     for j in range(jumps.shape[0]):
         if jumps[j, 0] == k:
             x[int(jumps[j, 1])] += jumps[j, 2]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _measure(x, k, offsets, y):
     y[:] = x
     for j in range(offsets.shape[0]):
@@ -90,7 +91,7 @@ def _measure(x, k, offsets, y):
             y[int(offsets[j, 2])] += offsets[j, 3]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _advance(x, k, u1, u2, torques, p, h, substeps, tau):
     """Integrate the plant over sample k with u and the active torques held."""
     tau[:] = 0.0
@@ -173,6 +174,21 @@ def _batch(
     return status, samples, metrics
 
 
+@lru_cache(maxsize=32)
+def _cached_reference(reference: Reference, n: int, dt: float) -> np.ndarray:
+    table = reference.sample(np.arange(n) * dt)
+    table.flags.writeable = False
+    return table
+
+
+def _reference_table(reference: Reference, n: int, dt: float) -> np.ndarray:
+    """``reference.sample`` at the samples k·dt, k < n (memoised; a fresh copy)."""
+    try:
+        return _cached_reference(reference, n, dt).copy()
+    except TypeError:  # an unhashable user reference: sample it every time
+        return reference.sample(np.arange(n) * dt)
+
+
 def _check_timing(duration: float, fs: float, substeps: int) -> int:
     """Number of samples of a run; ConfigError for invalid timing."""
     fs = number(fs, "sample rate fs [Hz]", positive=True)
@@ -220,7 +236,7 @@ def simulate(
     dt = 1.0 / fs
     x0 = _check_x0(x0)
     t = np.arange(n) * dt
-    ref = reference.sample(t)
+    ref = _reference_table(reference, n, dt)
     jumps, torques, offsets = disturbances.encode(dt)
     X, U = np.zeros((n, 6)), np.zeros((n, 2))
     SIG = np.zeros((n, len(controller.signal_names)))
@@ -307,7 +323,7 @@ def simulate_batch(
     kind = kernels[0][0]
     CP = np.array([k[1] for k in kernels])
     CS = np.array([k[2] for k in kernels])
-    refs = reference.sample(np.arange(n) * dt)[None]
+    refs = _reference_table(reference, n, dt)[None]
     jumps, torques, offsets = disturbances.encode(dt)
     n_sig = len(configs[0].signal_names)
     shape = (N, n) if keep_series else (0, 0)

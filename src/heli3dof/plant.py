@@ -34,7 +34,7 @@ _C = (-1 / 2, 1 / 24, -1 / 720, 1 / 40320, -1 / 3628800, 1 / 479001600)
 _S = (-1 / 6, 1 / 120, -1 / 5040, 1 / 362880, -1 / 39916800, 1 / 6227020800)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _rotate(c0, s0, angle0, d):
     """(cos, sin) of angle0 + d from c0 = cos angle0, s0 = sin angle0.
 
@@ -52,7 +52,7 @@ def _rotate(c0, s0, angle0, d):
     return c0 * cd - s0 * sd, s0 * cd + c0 * sd
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def rk4_step(x, u1, u2, tau, p, h):
     """Advance the state ``x`` (6,) in place by one RK4 step of ``h`` seconds, u and τ held.
 

@@ -38,7 +38,7 @@ _VMIN, _PAUSE, _LEAK, _PLO, _PHI = (AUTOPILOT_SIZE + 10 + i for i in (0, 1, 2, 3
 _PHAT = MEMORY_SIZE
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def adaptive_step(cp, cs, y, r, sig):
     """One sample of the controller: returns (u1, u2), updates ``cs`` and writes ``sig``."""
     eps, psi, theta, d_eps, d_psi, d_theta = y[0], y[1], y[2], y[3], y[4], y[5]
@@ -155,11 +155,11 @@ class AdaptiveController(AutopilotController):
         ``true_params`` (Eq. 10 order) are needed only for this diagnostic, never for control.
         """
         p = np.asarray(true_params, float)
-        s = np.column_stack([signals[k] for k in ("s_eps", "s_psi", "s_theta")])
-        p_hat = np.column_stack([signals[k] for k in ("P_eps_J", "P_eps_G", "P_psi", "P_theta")])
-        estimate = 0.5 * np.sum((p_hat - p) ** 2 / np.asarray(self.gamma), axis=1)
-        weights = np.array([p[0], p[2], p[3]])
+        names = ("P_eps_J", "P_eps_G", "P_psi", "P_theta")
+        e = [(signals[k] - p[i]) ** 2 / self.gamma[i] for i, k in enumerate(names)]
+        estimate = 0.5 * (e[0] + e[1] + e[2] + e[3])
+        s2 = [signals[k] ** 2 for k in ("s_eps", "s_psi", "s_theta")]
         return {
-            "V": 0.5 * np.sum(s**2, axis=1) + estimate,
-            "V_weighted": 0.5 * np.sum(weights * s**2, axis=1) + estimate,
+            "V": 0.5 * (s2[0] + s2[1] + s2[2]) + estimate,
+            "V_weighted": 0.5 * (p[0] * s2[0] + p[2] * s2[1] + p[3] * s2[2]) + estimate,
         }
