@@ -17,6 +17,7 @@ import math
 from dataclasses import dataclass
 from functools import lru_cache
 
+import numba
 import numpy as np
 from numba import njit, prange
 
@@ -148,11 +149,29 @@ def _python_loop(controller, p, x0, ref, jumps, torques, offsets, dt, substeps, 
 
 @njit(cache=True, parallel=True)
 def _batch(
-    P, X0, kind, CP, CS, REFS, jumps, torques, offsets, dt, substeps, limits, n_sig, X, U, S
+    P,
+    X0,
+    kind,
+    CP,
+    CS,
+    REFS,
+    jumps,
+    torques,
+    offsets,
+    dt,
+    substeps,
+    limits,
+    n_sig,
+    X,
+    U,
+    S,
+    chunks,
 ):
     """Runs i = 0..N-1 in parallel; returns (status (N,), samples (N,), metrics (N, M)).
 
     REFS is (1 or N, n, 6); X, U, S are (N, n, ·) to keep the series or (0, 0, 0) to drop them.
+    Runs are dealt to ``chunks`` parallel chunks, each with its own scratch series, so
+    dropping the series costs no allocation per run.
     """
     N = P.shape[0]
     n = REFS.shape[1]
@@ -160,17 +179,18 @@ def _batch(
     samples = np.zeros(N, np.int64)
     metrics = np.full((N, N_METRICS), np.nan)
     keep = X.shape[0] == N
-    for i in prange(N):
-        ref = REFS[i % REFS.shape[0]]
-        xs = X[i] if keep else np.zeros((n, 6))
-        us = U[i] if keep else np.zeros((n, 2))
-        ss = S[i] if keep else np.zeros((n, n_sig))
-        cs = CS[i].copy()
-        status[i], samples[i] = _loop(
-            P[i], X0[i], kind, CP[i], cs, ref,
-            jumps, torques, offsets, dt, substeps, limits, xs, us, ss,
-        )  # fmt: skip
-        tracking_metrics(dt, xs, us, ss, ref, samples[i], metrics[i])
+    chunks = min(N, chunks)
+    for c in prange(chunks):
+        xs, us, ss = np.zeros((n, 6)), np.zeros((n, 2)), np.zeros((n, n_sig))
+        for i in range(c, N, chunks):
+            if keep:
+                xs, us, ss = X[i], U[i], S[i]
+            ref = REFS[i % REFS.shape[0]]
+            status[i], samples[i] = _loop(
+                P[i], X0[i], kind, CP[i], CS[i].copy(), ref,
+                jumps, torques, offsets, dt, substeps, limits, xs, us, ss,
+            )  # fmt: skip
+            tracking_metrics(dt, xs, us, ss, ref, samples[i], metrics[i])
     return status, samples, metrics
 
 
@@ -331,7 +351,7 @@ def simulate_batch(
     S = np.zeros((*shape, n_sig if keep_series else 0))
     status, samples, metrics = _batch(
         P, X0, kind, CP, CS, refs, jumps, torques, offsets, dt, substeps, limits.vector(),
-        n_sig, X, U, S,
+        n_sig, X, U, S, 4 * numba.get_num_threads(),
     )  # fmt: skip
     series = (X, U, S) if keep_series else (None, None, None)
     return BatchResult(status, samples, metrics, dt, *series)
