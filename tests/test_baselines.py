@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 import scipy.linalg
 import scipy.signal
+from cases import random_cases
 
 from heli3dof import engine, plant
 from heli3dof.controllers import (
@@ -28,23 +29,6 @@ from heli3dof.scenarios import PRESETS, from_dict, load
 
 P = HeliParams()
 DT = 0.01
-
-
-def random_cases(n, seed=7):
-    """Random measured states y and reference rows r = [ε*, ψ*, ε̇*, ψ̇*, ε̈*, ψ̈*]."""
-    rng = np.random.default_rng(seed)
-    y = np.column_stack(
-        [
-            rng.uniform(-1.2, 1.2, n),
-            rng.uniform(-3, 3, n),
-            rng.uniform(-1.2, 1.2, n),
-            rng.uniform(-2, 2, n),
-            rng.uniform(-2, 2, n),
-            rng.uniform(-2, 2, n),
-        ]
-    )
-    r = rng.uniform(-1, 1, (n, 6))
-    return y, r
 
 
 def sig_index(controller, name):

@@ -7,6 +7,7 @@ import math
 import numpy as np
 import pytest
 import scipy.signal
+from cases import random_cases
 
 from heli3dof import engine, scenarios
 from heli3dof.controllers import CONTROLLERS, AdaptiveController, make_controller
@@ -34,23 +35,6 @@ DT = 0.01
 
 def idx(name):
     return AdaptiveController.signal_names.index(name)
-
-
-def random_cases(n, seed=7):
-    """Random measured states y and reference rows r = [ε*, ψ*, ε̇*, ψ̇*, ε̈*, ψ̈*]."""
-    rng = np.random.default_rng(seed)
-    y = np.column_stack(
-        [
-            rng.uniform(-1.2, 1.2, n),
-            rng.uniform(-3, 3, n),
-            rng.uniform(-1.2, 1.2, n),
-            rng.uniform(-2, 2, n),
-            rng.uniform(-2, 2, n),
-            rng.uniform(-2, 2, n),
-        ]
-    )
-    r = rng.uniform(-1, 1, (n, 6))
-    return y, r
 
 
 def by_hand(y, r, c: AdaptiveController, p: HeliParams):

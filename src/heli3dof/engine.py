@@ -103,6 +103,28 @@ def _advance(x, k, u1, u2, torques, p, h, substeps, tau):
         rk4_step(x, u1, u2, tau, p, h)
 
 
+@njit(cache=True, inline="always")
+def _begin_sample(x, k, jumps, offsets, limits, y):
+    """Apply sample k's jumps, check the bounds and measure; returns the status (0: go on)."""
+    _apply_jumps(x, k, jumps)
+    status = _state_status(x, limits)
+    if status == 0:
+        _measure(x, k, offsets, y)
+    return status
+
+
+@njit(cache=True, inline="always")
+def _end_sample(x, k, n, u1, u2, torques, p, dt, substeps, tau, X, U):
+    """Record sample k and integrate to the next one; returns the status (0: go on)."""
+    if not (math.isfinite(u1) and math.isfinite(u2)):
+        return 5
+    X[k] = x
+    U[k, 0], U[k, 1] = u1, u2
+    if k < n - 1:
+        _advance(x, k, u1, u2, torques, p, dt / substeps, substeps, tau)
+    return 0
+
+
 @njit(cache=True)
 def _loop(p, x0, kind, cp, cs, ref, jumps, torques, offsets, dt, substeps, limits, X, U, SIG):
     """Run one closed loop of a built-in controller; fills X (n, 6), U (n, 2), SIG (n, m)
@@ -110,18 +132,12 @@ def _loop(p, x0, kind, cp, cs, ref, jumps, torques, offsets, dt, substeps, limit
     n = ref.shape[0]
     x, y, tau = x0.copy(), np.empty(6), np.zeros(3)
     for k in range(n):
-        _apply_jumps(x, k, jumps)
-        status = _state_status(x, limits)
+        status = _begin_sample(x, k, jumps, offsets, limits, y)
+        if status == 0:
+            u1, u2 = controller_step(kind, cp, cs, y, ref[k], SIG[k])
+            status = _end_sample(x, k, n, u1, u2, torques, p, dt, substeps, tau, X, U)
         if status != 0:
             return status, k
-        _measure(x, k, offsets, y)
-        u1, u2 = controller_step(kind, cp, cs, y, ref[k], SIG[k])
-        if not (math.isfinite(u1) and math.isfinite(u2)):
-            return 5, k
-        X[k] = x
-        U[k, 0], U[k, 1] = u1, u2
-        if k < n - 1:
-            _advance(x, k, u1, u2, torques, p, dt / substeps, substeps, tau)
     return 0, n
 
 
@@ -131,19 +147,13 @@ def _python_loop(controller, p, x0, ref, jumps, torques, offsets, dt, substeps, 
     x, y, tau = x0.copy(), np.empty(6), np.zeros(3)
     state = controller.init(dt)
     for k in range(n):
-        _apply_jumps(x, k, jumps)
-        status = _state_status(x, limits)
+        status = _begin_sample(x, k, jumps, offsets, limits, y)
+        if status == 0:
+            u, state, SIG[k] = controller.step(k * dt, y.copy(), ref[k].copy(), state)
+            u1, u2 = float(u[0]), float(u[1])
+            status = _end_sample(x, k, n, u1, u2, torques, p, dt, substeps, tau, X, U)
         if status != 0:
             return status, k
-        _measure(x, k, offsets, y)
-        u, state, SIG[k] = controller.step(k * dt, y.copy(), ref[k].copy(), state)
-        u1, u2 = float(u[0]), float(u[1])
-        if not (math.isfinite(u1) and math.isfinite(u2)):
-            return 5, k
-        X[k] = x
-        U[k, 0], U[k, 1] = u1, u2
-        if k < n - 1:
-            _advance(x, k, u1, u2, torques, p, dt / substeps, substeps, tau)
     return 0, n
 
 

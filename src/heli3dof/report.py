@@ -297,12 +297,14 @@ def judge_estimates(m: dict) -> Verdict:
     text = "final |P̂ − P|/|P|: " + ", ".join(
         f"{ESTIMATE_LABELS.get(k, k).split(' =')[0]} {_pct(v)}" for k, v in rel.items()
     )
-    worst = max(rel.values())
-    if worst < ESTIMATE_HOLDS:
+    return _graded(max(rel.values()), ESTIMATE_HOLDS, ESTIMATE_CAVEAT, text)
+
+
+def _graded(value: float, holds_below: float, caveat_below: float, text: str) -> Verdict:
+    """Holds below ``holds_below``, a caveat below ``caveat_below``, else does not hold."""
+    if value < holds_below:
         return Verdict(HOLDS, text)
-    if worst < ESTIMATE_CAVEAT:
-        return Verdict(CAVEAT, text)
-    return Verdict(FAILS, text)
+    return Verdict(CAVEAT if value < caveat_below else FAILS, text)
 
 
 def judge_disturbance(m: dict) -> Verdict:
@@ -372,11 +374,7 @@ def judge_precision(m: dict) -> Verdict:
     late = m.get("late_max_abs_e", math.nan)
     parts = ", ".join(f"{GREEK[a]} {_fmt(m.get(f'late_max_abs_e_{a}'))}" for a in AXES)
     text = f"max |e| after {PRECISION_SKIP:g} s: {parts} rad; σ_e = {_fmt(m.get('sigma_e'))} rad² s"
-    if late < PRECISION_HOLDS:
-        return Verdict(HOLDS, text)
-    if late < PRECISION_CAVEAT:
-        return Verdict(CAVEAT, text)
-    return Verdict(FAILS, text)
+    return _graded(late, PRECISION_HOLDS, PRECISION_CAVEAT, text)
 
 
 def judge_table2(m: dict, key: str, paper: float) -> Verdict:
