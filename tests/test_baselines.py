@@ -560,3 +560,9 @@ def test_invalid_baseline_values_are_config_errors():
         LQRController(r=(1.0, 0.0))
     with pytest.raises(ConfigError, match=r"phi\[0\] must be > 0"):
         SMCController(phi=(0.0, 1.0, 1.0))
+
+
+@pytest.mark.parametrize("q", [(0.0,) * 8, (1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 0.0, 0.0)])
+def test_lqr_weights_that_do_not_stabilise_are_config_errors(q):
+    with pytest.raises(ConfigError, match="do not stabilise"):
+        LQRController(q=q)

@@ -19,6 +19,7 @@ import numpy as np
 import scipy.linalg
 from numba import njit
 
+from ..errors import ConfigError
 from ..params import PLANT_PRESETS, HeliParams
 from ..validate import choice, number, number_tuple
 from .autopilot import clip
@@ -100,6 +101,13 @@ class LQRController(KernelController):
         object.__setattr__(self, "r", number_tuple(self.r, "lqr r", 2, positive=True))
         object.__setattr__(self, "limit", number(self.limit, "lqr limit", positive=True))
         choice(self.saturation, "lqr saturation", SATURATIONS)
+        a, b = linearisation(PLANT_PRESETS[self.model])
+        worst = float(np.max(np.linalg.eigvals(a - b @ self.gain()).real))
+        if not worst < -1e-9:
+            raise ConfigError(
+                f"lqr weights q={self.q}, r={self.r} do not stabilise the linearised model "
+                f"(largest closed-loop Re λ = {worst:.3g}); weight the integrators and angles"
+            )
 
     def gain(self) -> np.ndarray:
         """K (2, 8) of the design."""
