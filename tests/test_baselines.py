@@ -468,8 +468,12 @@ def check_run_contracts(name, controller, r, scenario):
         realised = np.array(
             [thrust_and_pitch(a, b, e) for a, b, e in zip(v1, v2, eps, strict=True)]
         )
-        np.testing.assert_allclose(r.u[:, 0], realised[:, 0], rtol=1e-13)
-        np.testing.assert_allclose(theta_star, realised[:, 1], rtol=1e-13, atol=1e-15)
+        # Where the pitch limit holds θ*, u1 realises v1 alone: u1 cos θ* = v1.
+        held = np.abs(theta_star) == controller.pitch_limit
+        np.testing.assert_allclose(r.u[~held, 0], realised[~held, 0], rtol=1e-13)
+        np.testing.assert_allclose(theta_star[~held], realised[~held, 1], rtol=1e-13, atol=1e-15)
+        np.testing.assert_allclose(r.u[held, 0] * np.cos(theta_star[held]), v1[held], rtol=1e-13)
+        assert np.all(np.abs(theta_star) <= controller.pitch_limit)
     m = r.metrics(scenario.events())
     assert np.isfinite(m["sigma_e"]) and m["sigma_c"] > 0
 

@@ -14,7 +14,7 @@ from heli3dof import plots, report
 from heli3dof.compare import COLUMNS, DEFAULT_CONTROLLERS
 from heli3dof.engine import Limits
 from heli3dof.report import CAVEAT, FAILS, HOLDS
-from heli3dof.scenarios import PRESETS
+from heli3dof.scenarios import PAPER_PRESETS as PRESETS
 
 FIGURES = (
     "fig3_reference.png",

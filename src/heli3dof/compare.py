@@ -12,8 +12,9 @@ from .controllers import make_controller
 from .results import SimResult, atomic_write
 from .scenarios import Scenario
 
-#: The paper's Table 2 comparison plus the boundary-layer SMC and the Quanser-style LQR.
-DEFAULT_CONTROLLERS = ("adaptive", "pid", "smc", "smc-boundary", "lqr")
+#: The paper's Table 2 comparison plus the boundary-layer SMC, the Quanser-style LQR and
+#: the robust variant of the paper's controller.
+DEFAULT_CONTROLLERS = ("adaptive", "pid", "smc", "smc-boundary", "lqr", "adaptive-robust")
 #: Columns of the comparison table, in order.
 COLUMNS = (
     "scenario", "controller", "success", "message", "sigma_e", "sigma_e_eps_psi",

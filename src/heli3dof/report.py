@@ -1,6 +1,6 @@
 """The reproduction report: ``heli3dof reproduce --out DIR``.
 
-``reproduce`` runs every preset of ``scenarios.PRESETS`` once, and the controller
+``reproduce`` runs every preset of ``scenarios.PAPER_PRESETS`` once, and the controller
 comparison of Fig. 9 / Table 2 (``compare.DEFAULT_CONTROLLERS`` on the nominal preset), and
 writes into ``out_dir``, each file atomically: per run ``<name>.csv`` and ``<name>.json``; the
 figures (``fig3_reference.png`` ... ``fig9_comparison.png`` ... ``lyapunov_nominal.png``);
@@ -1386,7 +1386,7 @@ def render_report(runs: list[Run], figures: dict[str, str], comparison=None) -> 
         f"Produced by `{COMMAND}` with heli3dof {__version__}. The content depends only on the "
         "code and its presets (no dates, timings or paths), so two reports can be diffed.",
         "",
-        "Every preset of `heli3dof.scenarios.PRESETS` was run once (controller: "
+        "Every preset of `heli3dof.scenarios.PAPER_PRESETS` was run once (controller: "
         + ", ".join(sorted({str(getattr(r.scenario.controller, "name", "?")) for r in runs}))
         + "; its gains and P̂(0) are listed in Section 3):",
         "",
@@ -1615,10 +1615,10 @@ def write_outputs(out_dir, runs: list[Run], *, comparison=None, progress=None) -
 
 def run_presets(presets=None, *, progress=None) -> list[Run]:
     """Run each scenario once (default: every preset) and measure it."""
-    from .scenarios import PRESETS
+    from .scenarios import PAPER_PRESETS
 
     say = progress or (lambda msg: None)
-    presets = PRESETS if presets is None else presets
+    presets = PAPER_PRESETS if presets is None else presets
     runs = []
     for i, (name, scenario) in enumerate(presets.items()):
         start = time.perf_counter()

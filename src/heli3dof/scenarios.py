@@ -86,12 +86,18 @@ PAPER_REFERENCE = Reference(
 SINE_REFERENCE = Reference(
     eps=(Sine(amplitude=0.2, frequency=0.5),), psi=(Sine(amplitude=0.5, frequency=0.33),)
 )
+# Persistently exciting sums of sines (issue 4: parameter convergence), 120 s.
+EXCITATION_REFERENCE = Reference(
+    eps=(Sine(0.15, 0.7), Sine(0.10, 1.9, phase=1.0)),
+    psi=(Sine(0.40, 0.4), Sine(0.20, 1.3, phase=0.5), Sine(0.10, 2.9)),
+)
 # Sec. 4.2.2: "a step disturbance of 1 rad ... to the yaw, pitch, and roll axes at 4, 9, 14 s".
 PAPER_JUMPS = Disturbances(
     jumps=(StateJump(4.0, "psi", 1.0), StateJump(9.0, "theta", 1.0), StateJump(14.0, "eps", 1.0))
 )
 
-PRESETS: dict[str, Scenario] = {
+#: The experiments of Sec. 4, as the paper preset settles them (DESIGN.md §3).
+PAPER_PRESETS: dict[str, Scenario] = {
     s.name: s
     for s in (
         Scenario("nominal", reference=PAPER_REFERENCE, figure="Figs. 4-5",
@@ -108,6 +114,15 @@ PRESETS: dict[str, Scenario] = {
                  description="ε = ψ = θ = 0.25 rad at t = 0, shown over 3 s (Sec. 4.2.4)"),
         Scenario("sine", reference=SINE_REFERENCE, duration=40.0, figure="Fig. 10",
                  description="Sines of 0.33 rad/s on yaw and 0.5 rad/s on roll (Sec. 4.2.6)"),
+    )
+}  # fmt: skip
+
+#: Every named scenario: the paper's experiments and our additions.
+PRESETS: dict[str, Scenario] = PAPER_PRESETS | {
+    s.name: s
+    for s in (
+        Scenario("excitation", reference=EXCITATION_REFERENCE, duration=120.0, figure="—",
+                 description="Persistently exciting sums of sines, 120 s (not in the paper)"),
     )
 }  # fmt: skip
 

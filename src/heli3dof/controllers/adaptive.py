@@ -14,7 +14,7 @@ knows nothing of the plant: it starts from P̂(0) (zero in the paper).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 from numba import njit
@@ -90,7 +90,8 @@ class AdaptiveController(AutopilotController):
     Robust options, all off by default (the paper): min_v1 [N], a floor on v1 that keeps the
     thrust positive (so S = +1 and θ* never flips); pause_when_saturated, no adaptation at
     samples where a signal is clipped; leakage σ [1/s], dP̂/dt = −Γ(Υ s + σ P̂);
-    p_min / p_max, projection of P̂ onto a box (Eq. 10 order).
+    p_min / p_max, projection of P̂ onto a box (Eq. 10 order). ``name`` labels the
+    configuration in results ("adaptive-robust" for the registry's robust variant).
     """
 
     eta: tuple[float, float, float] = (40.0, 12.0, 16.0)
@@ -102,7 +103,7 @@ class AdaptiveController(AutopilotController):
     leakage: float = 0.0
     p_min: tuple[float, float, float, float] = (-math.inf,) * 4
     p_max: tuple[float, float, float, float] = (math.inf,) * 4
-    name: str = field(default="adaptive", init=False)
+    name: str = "adaptive"
 
     kind = KIND
     signal_names = SIGNALS
