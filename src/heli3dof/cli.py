@@ -8,7 +8,7 @@ import sys
 from pathlib import Path
 
 from .errors import Heli3dofError
-from .results import _jsonable
+from .results import jsonable
 
 
 def _list(args) -> int:
@@ -46,7 +46,7 @@ def _run(args) -> int:
             str(result.to_json(out / f"{scenario.name}.json", events)),
         ]
     if args.json:
-        print(json.dumps(_jsonable(summary)))
+        print(json.dumps(jsonable(summary)))
     else:
         state = "ok" if result.success else "LOST CONTROL"
         print(f"{scenario.name} [{scenario.controller.name}] {state}: {result.message}")
@@ -74,7 +74,7 @@ def _compare(args) -> int:
     comparison = run_comparison(scenarios, names)
     files = [str(p) for p in write_comparison(comparison, args.out)] if args.out else []
     if args.json:
-        print(json.dumps(_jsonable({"rows": comparison.rows, "files": files})))
+        print(json.dumps(jsonable({"rows": comparison.rows, "files": files})))
     else:
         from .compare import table_markdown
 

@@ -13,7 +13,6 @@ import math
 import numpy as np
 from numba import njit
 
-AXES = ("eps", "psi", "theta")
 METRIC_NAMES = (
     "sigma_e_eps", "sigma_e_psi", "sigma_e_theta",
     "sigma_c_v1", "sigma_c_v2", "sigma_c_u2",

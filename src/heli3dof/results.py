@@ -84,7 +84,7 @@ class SimResult:
 
     def to_csv(self, path) -> Path:
         cols, data = self.table()
-        with _atomic(path) as fh:
+        with atomic_write(path) as fh:
             np.savetxt(fh, data, delimiter=",", header=",".join(cols), comments="", fmt="%.10g")
         return Path(path)
 
@@ -94,16 +94,16 @@ class SimResult:
                 "t_fail": self.t_fail, "metrics": self.metrics(events)}  # fmt: skip
 
     def to_json(self, path, events=()) -> Path:
-        with _atomic(path) as fh:
-            json.dump(_jsonable(self.summary(events)), fh, indent=2)
+        with atomic_write(path) as fh:
+            json.dump(jsonable(self.summary(events)), fh, indent=2)
         return Path(path)
 
 
-def _jsonable(obj):
+def jsonable(obj):
     if isinstance(obj, dict):
-        return {k: _jsonable(v) for k, v in obj.items()}
+        return {k: jsonable(v) for k, v in obj.items()}
     if isinstance(obj, list | tuple):
-        return [_jsonable(v) for v in obj]
+        return [jsonable(v) for v in obj]
     if isinstance(obj, np.generic):
         obj = obj.item()
     if isinstance(obj, float) and not np.isfinite(obj):
@@ -115,7 +115,7 @@ _UMASK = os.umask(0)
 os.umask(_UMASK)
 
 
-class _atomic:
+class atomic_write:
     """Write a text file through a temporary file in the same folder, then rename."""
 
     def __init__(self, path):
@@ -135,6 +135,3 @@ class _atomic:
         else:
             os.unlink(self.tmp)
         return False
-
-
-atomic_write = _atomic
