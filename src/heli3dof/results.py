@@ -100,6 +100,7 @@ class SimResult:
 
 
 def jsonable(obj):
+    """``obj`` with numpy scalars as Python numbers and non-finite floats as None (JSON)."""
     if isinstance(obj, dict):
         return {k: jsonable(v) for k, v in obj.items()}
     if isinstance(obj, list | tuple):
