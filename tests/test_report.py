@@ -12,6 +12,7 @@ import pytest
 
 from heli3dof import plots, report
 from heli3dof.compare import COLUMNS, DEFAULT_CONTROLLERS
+from heli3dof.controllers import make_controller
 from heli3dof.engine import Limits
 from heli3dof.report import CAVEAT, FAILS, HOLDS
 from heli3dof.scenarios import PAPER_PRESETS as PRESETS
@@ -26,6 +27,7 @@ FIGURES = (
     "fig9_comparison.png",
     "fig10_sine.png",
     "lyapunov_nominal.png",
+    "robust_disturbances.png",
 )
 SERIES_COLUMNS = (
     "t", "eps", "psi", "theta", "deps", "dpsi", "dtheta", "eps_ref", "psi_ref",
@@ -136,7 +138,8 @@ def test_report_gives_a_verdict_for_every_experiment(text):
         assert re.search(rf"^\| {re.escape(name)} \|.*\| {VERDICT} \|$", text, re.M), name
     assert re.search(rf"^\| comparison \| Fig\. 9, Table 2 \| yes \| {VERDICT} \|$", text, re.M)
     claim_rows = re.findall(rf"^\| \d+ \| ([\w-]+) \|.*\| \*\*{VERDICT}\*\* \|$", text, re.M)
-    assert {name for name, _ in claim_rows} == set(PRESETS) | {"comparison"}
+    assert {name for name, _ in claim_rows} == set(PRESETS) | {"comparison", "robust"}
+    assert re.search(rf"^\| robust \| .* \| yes \| {VERDICT} \|$", text, re.M)
 
 
 def test_report_sections_and_provenance(reproduced, text):
@@ -147,12 +150,13 @@ def test_report_sections_and_provenance(reproduced, text):
     for heading in (
         "## 1. Claims of Section 4",
         "## 2. Comparison with PID and adaptive SMC (Fig. 9, Table 2)",
-        "## 3. Interpretation choices",
-        "## 4. Lyapunov function (Theorem 1)",
-        "## 5. Metrics",
+        "## 3. Robust variant (adaptive-robust)",
+        "## 4. Interpretation choices",
+        "## 5. Lyapunov function (Theorem 1)",
+        "## 6. Metrics",
     ):
         assert heading in text
-    interpretation = text.split("## 3. Interpretation choices")[1].split("## 4.")[0]
+    interpretation = text.split("## 4. Interpretation choices")[1].split("## 5.")[0]
     for point in (
         "sign of G", "| g |", "θ*′ and θ*″", "θ* when cos ε·v1 = 0", "S when v1 = 0",
         "saturation ±20", "adaptation law in discrete time", "plant integration",
@@ -474,3 +478,76 @@ def test_plots_only_consume_results(monkeypatch):
             assert ax.get_ylabel(), "every panel has a labelled axis"
     letters = [ax.get_title(loc="left")[:3] for ax in figures[0].axes]
     assert letters == ["(a)", "(b)", "(c)", "(d)", "(e)"]
+
+
+# ----------------------------------------------------------------------------- robust variant
+
+
+def test_robust_section_has_targets_ablation_and_monte_carlo(reproduced, text):
+    part = section(text, "## 3. Robust variant (adaptive-robust)", "## 4.")
+    targets = section(part, "### Targets", "### ")
+    for name in ("T1", "T2", "T3", "T4", "T5"):
+        row = rf"^\| \d+ \| [^|]+ \| {name}: .*\| \*\*{VERDICT}\*\* \|$"
+        assert re.search(row, targets, re.M), name
+    for option in ("min_v1", "pitch limit", "pause", "projection", "η", "Leakage"):
+        assert option in part, option
+    ablation = section(part, "### Ablation", "### ")
+    rows = re.findall(r"^\| (?!remedy|---)([^|]+) \| ", ablation, re.M)
+    expected = [label for label, *_ in report._ablations(make_controller("adaptive-robust"))]
+    assert [r.strip() for r in rows] == expected and len(rows) == 7
+    mc = section(part, "### Monte Carlo robustness", "### ")
+    assert str(report.MC_SEED) in mc and "robustness.monte_carlo" in mc
+    for name in report.MC_CONTROLLERS:
+        assert re.search(rf"^\| {re.escape(name)} \| \d+ \| [\d.]+ % \|", mc, re.M), name
+    assert "V_weighted" in section(part, "### Lyapunov function", "![")
+    assert "](robust_disturbances.png)" in part
+    csv_rows = pd.read_csv(reproduced[0] / "monte_carlo.csv")
+    assert list(csv_rows["controller"]) == list(report.MC_CONTROLLERS)
+    assert set(csv_rows["seed"]) == {report.MC_SEED}
+
+
+def robust_m(**changes):
+    m = {
+        "presets": list(PRESETS), "lost": {}, "success": True, "paper_sigma_e": 0.0127,
+        "jump_recoveries": [(4.0, "eps", 0.0), (4.0, "psi", 4.0), (9.0, "theta", 4.9)],
+        "jump_recovery_worst": 4.9, "ic_settle": 2.9, "ic_duration": 3.0,
+        "sigma_e_mass-x2": 0.0127, "sigma_e_mass-half": 0.01, "sigma_e_sine": 0.01,
+        "robust_success": True, "robust_conv_time": 77.0, "robust_final_rel_P_psi": 0.05,
+        "paper_conv_time": math.inf, "paper_final_rel_P_psi": 0.7,
+    }  # fmt: skip
+    m.update(changes)
+    return m
+
+
+def test_robust_target_verdicts_on_both_sides_of_each_threshold():
+    assert report.judge_robust_complete(robust_m()).verdict == HOLDS
+    lost = robust_m(lost={"sine": "pitch angle left its bound"}, success=False)
+    assert report.judge_robust_complete(lost).verdict == FAILS
+    assert report.judge_robust_sigma(lost).verdict == FAILS  # a lost run fails its targets
+    assert report.judge_robust_jumps(robust_m()).verdict == HOLDS
+    late = robust_m(jump_recovery_worst=5.01)
+    assert report.judge_robust_jumps(late).verdict == FAILS
+    assert report.judge_robust_jumps(robust_m(jump_recovery_worst=math.inf)).verdict == FAILS
+    assert report.judge_robust_initial(robust_m()).verdict == HOLDS
+    assert report.judge_robust_initial(robust_m(ic_settle=3.01)).verdict == FAILS
+    assert report.judge_robust_initial(robust_m(ic_settle=math.inf)).verdict == FAILS
+    assert report.judge_robust_sigma(robust_m()).verdict == HOLDS  # equal is "no worse"
+    worse = report.judge_robust_sigma(robust_m(**{"sigma_e_mass-x2": 0.0128}))
+    assert worse.verdict == FAILS and "mass-x2" in worse.measured.split("worse:")[1]
+    v = report.judge_robust_estimates(robust_m())
+    assert v.verdict == HOLDS and "77" in v.measured and "never" in v.measured
+    assert report.judge_robust_estimates(robust_m(robust_conv_time=math.inf)).verdict == FAILS
+    no_exc = {k: v for k, v in robust_m().items() if not k.startswith("robust_")}
+    assert report.judge_robust_estimates(no_exc).verdict == FAILS
+
+
+def test_robust_measurements_on_constructed_series():
+    t = np.arange(0.0, 10.0, 0.5)
+    e = np.where((t >= 2.0) & (t < 3.5), 0.5, 0.0)  # out of the band on [2, 3.5)
+    assert report.recovery_after(t, e, 2.0, math.inf) == 1.5
+    assert report.recovery_after(t, e, 4.0, math.inf) == 0.0
+    assert report.recovery_after(t, e, 2.0, 3.0) == math.inf  # still out at the next jump
+    rel = np.vstack([np.where(t < 6.0, 0.5, 0.05), np.full(t.size, 0.01)])
+    assert report.convergence_time(t, rel, 0.1) == 6.0
+    assert report.convergence_time(t, rel, 0.01) == math.inf
+    assert report.convergence_time(t, rel, 1.0) == 0.0

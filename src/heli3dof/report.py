@@ -5,7 +5,8 @@ comparison of Fig. 9 / Table 2 (``compare.DEFAULT_CONTROLLERS`` on the nominal p
 writes into ``out_dir``, each file atomically: per run ``<name>.csv`` and ``<name>.json``; the
 figures (``fig3_reference.png`` ... ``fig9_comparison.png`` ... ``lyapunov_nominal.png``);
 ``metrics.csv`` and ``metrics.md`` (one row per experiment); ``compare.csv`` and
-``compare.md`` (one row per controller); and ``report.md``.
+``compare.md`` (one row per controller); ``monte_carlo.csv`` and ``robust_disturbances.png``
+(the robust variant's section, ``run_robust``); and ``report.md``.
 
 Data flows one way: scenarios -> runs -> ``measure`` (numbers) -> ``judge_*`` (verdicts) ->
 text. The verdicts are decided by code from the measured numbers against the thresholds
@@ -94,6 +95,8 @@ ESTIMATE_LABELS = {
     "P_theta": "P̂_θ = J_θ/L_h",
 }
 COMMAND = "heli3dof reproduce --out DIR"
+#: Figure of the robust variant on the disturbances preset.
+ROBUST_FIGURE = "robust_disturbances.png"
 
 #: Figure files of the presets drawn like the paper's response figures.
 RESPONSE_FIGURES = {
@@ -1033,6 +1036,640 @@ def interpretation_rows(
     return rows
 
 
+# ----------------------------------------------------------------------------- robust variant
+# The robust variant of the paper's controller (``controllers.ROBUST``, registry name
+# "adaptive-robust") is run on every paper preset and on the excitation preset, and judged
+# against five targets of our own (not claims of the paper), decided by code like the claims.
+
+#: Registry name of the robust variant and its experiment name in the claims table.
+ROBUST_CONTROLLER = "adaptive-robust"
+ROBUST = "robust"
+#: The 120 s persistently exciting preset of the parameter-convergence target.
+EXCITATION = "excitation"
+#: T2: after each state jump every error back inside ±TOL within this time [s], staying
+#: there until the next jump (the end of the run after the last one).
+JUMP_RECOVERY = 5.0
+#: T3: from ε = ψ = θ = 0.25 rad every error inside ±TOL within this time [s], to the end.
+ROBUST_IC_HORIZON = 3.0
+#: T4: these presets' σ_e no worse than the paper preset's nominal σ_e.
+SIGMA_PRESETS = ("mass-x2", "mass-half", "sine")
+#: T5: every estimate within this relative error of its true value, from some time on.
+EXCITATION_TOL = 0.10
+#: Monte Carlo robustness (``robustness.monte_carlo``).
+MC_CONTROLLERS = ("adaptive", "adaptive-robust", "pid", "smc-boundary", "lqr")
+MC_SEED = 20261214
+MC_RUNS = 500
+MC_PRESET = "nominal"
+MC_COMMAND = (
+    'python -c "from heli3dof.robustness import monte_carlo; '
+    "from heli3dof.scenarios import PAPER_PRESETS; "
+    f"print(monte_carlo(PAPER_PRESETS['{MC_PRESET}'], {list(MC_CONTROLLERS)}, "
+    f'runs={MC_RUNS}, seed={MC_SEED}).summary())"'
+)
+#: Yaw adaptation gains Γ_ψ of the probe that explains the mass-x2 result.
+GAMMA_PSI_PROBE = (8e-3, None, 1.0)  # paper, robust (None), faster
+#: Window after each ψ* step in which the swing of θ* is measured [s].
+THETA_SWING_WINDOW = 0.15
+
+
+def _jump_times(scenario) -> list[float]:
+    return sorted(j.time for j in getattr(scenario.disturbances, "jumps", ()) if j.axis in AXES)
+
+
+def recovery_after(t, e, start: float, stop: float, tol: float = TOL) -> float:
+    """Time from ``start`` until |e| stays below ``tol`` up to ``stop`` (0: never left the
+    band; inf: still outside at the last sample before ``stop``, or no sample in the span)."""
+    t, e = np.asarray(t, float), np.asarray(e, float)
+    inside = (t >= start - 1e-9) & (t < stop)
+    if not inside.any():
+        return math.inf
+    big = np.flatnonzero(inside & (np.abs(e) >= tol))
+    if big.size == 0:
+        return 0.0
+    nxt = big[-1] + 1
+    if nxt >= t.size or t[nxt] >= stop:
+        return math.inf
+    return float(t[nxt] - start)
+
+
+def jump_recoveries(scenario, result: SimResult) -> list[tuple[float, str, float]]:
+    """(jump time, axis, recovery time) for every state jump and every error, the span of a
+    jump ending at the next jump (at the end of the run after the last one)."""
+    jumps = _jump_times(scenario)
+    end = math.inf if result.success else -math.inf  # a lost run recovers from nothing
+    out = []
+    for k, start in enumerate(jumps):
+        stop = jumps[k + 1] if k + 1 < len(jumps) else end
+        for i, axis in enumerate(AXES):
+            out.append((start, axis, recovery_after(result.t, result.errors[:, i], start, stop)))
+    return out
+
+
+def convergence_time(t, rel, tol: float) -> float:
+    """First time from which every row of ``rel`` (k, n) stays below ``tol`` to the end
+    (0: always; inf: never, i.e. some row is at or above ``tol`` at the last sample)."""
+    rel = np.atleast_2d(np.asarray(rel, float))
+    t = np.asarray(t, float)
+    if not t.size:
+        return math.inf
+    bad = np.flatnonzero(np.any(~(rel < tol), axis=0))
+    if bad.size == 0:
+        return float(t[0])
+    return math.inf if bad[-1] + 1 >= t.size else float(t[bad[-1] + 1])
+
+
+def relative_errors(result: SimResult) -> dict[str, np.ndarray]:
+    """|P̂ − P| / |P| along a run per estimate (Eq. 10 order), from meta['true_params']."""
+    names, true = result.meta.get("param_names", ()), result.meta.get("true_params", ())
+    return {n: np.abs(result.signals[n] - p) / abs(p)
+            for n, p in zip(names, true, strict=True) if n in result.signals}  # fmt: skip
+
+
+def excitation_numbers(result: SimResult, prefix: str) -> dict:
+    """Convergence time of all estimates to EXCITATION_TOL and their final relative errors."""
+    rel = relative_errors(result)
+    m = {f"{prefix}_success": bool(result.success), f"{prefix}_message": result.message}
+    m[f"{prefix}_conv_time"] = (
+        convergence_time(result.t, list(rel.values()), EXCITATION_TOL)
+        if rel and result.success else math.inf
+    )  # fmt: skip
+    for name, values in rel.items():
+        m[f"{prefix}_final_rel_{name}"] = float(values[-1]) if values.size else math.nan
+    return m
+
+
+def robust_numbers(
+    robust: dict[str, Run],
+    excitation: SimResult | None,
+    paper_excitation: SimResult | None,
+    paper_sigma_e: float,
+) -> dict:
+    """Every number the robust targets use: ``robust`` the robust variant's runs by preset
+    name, ``excitation`` / ``paper_excitation`` its and the paper preset's excitation runs,
+    ``paper_sigma_e`` the paper preset's nominal σ_e (the T4 bound)."""
+    m: dict = {"experiment": ROBUST, "presets": list(robust), "paper_sigma_e": paper_sigma_e}
+    m["lost"] = {n: r.result.message for n, r in robust.items() if not r.result.success}
+    if excitation is not None and not excitation.success:
+        m["lost"][EXCITATION] = excitation.message
+    m["success"] = not m["lost"]
+    dist = robust.get("disturbances")
+    if dist is not None:
+        m["jump_recoveries"] = jump_recoveries(dist.scenario, dist.result)
+        m["jump_recovery_worst"] = _max([r for *_, r in m["jump_recoveries"]])
+    ic = robust.get("initial-conditions")
+    if ic is not None:
+        e = ic.result.errors
+        m["ic_settle"] = (
+            convergence_time(ic.result.t, (np.abs(e) / TOL).T, 1.0)
+            if ic.result.success else math.inf
+        )  # fmt: skip
+        m["ic_duration"] = float(ic.scenario.duration)
+    for name in SIGMA_PRESETS:
+        if name in robust:
+            run = robust[name]
+            m[f"sigma_e_{name}"] = run.measured["sigma_e"] if run.result.success else math.inf
+    if excitation is not None:
+        m.update(excitation_numbers(excitation, "robust"))
+    if paper_excitation is not None:
+        m.update(excitation_numbers(paper_excitation, "paper"))
+    return m
+
+
+def _lost_targets(m: dict, names) -> Verdict | None:
+    lost = [f"{n} lost control ({m['lost'][n]})" for n in names if n in m.get("lost", {})]
+    return Verdict(FAILS, "; ".join(lost)) if lost else None
+
+
+def judge_robust_complete(m: dict) -> Verdict:
+    """T1: every run of the robust variant keeps control."""
+    runs = [*m.get("presets", ()), *([EXCITATION] if "robust_success" in m else [])]
+    if not runs:
+        return Verdict(FAILS, "not run")
+    lost = m.get("lost", {})
+    if lost:
+        return Verdict(FAILS, "lost control: " + "; ".join(f"{n} ({v})" for n, v in lost.items()))
+    return Verdict(HOLDS, f"all {len(runs)} runs completed ({', '.join(runs)})")
+
+
+def judge_robust_jumps(m: dict) -> Verdict:
+    """T2: after each state jump every error back inside ±TOL within JUMP_RECOVERY s and
+    staying there until the next jump."""
+    bad = _lost_targets(m, ("disturbances",))
+    if bad:
+        return bad
+    rec = m.get("jump_recoveries")
+    if not rec:
+        return Verdict(FAILS, "no state jump measured")
+    text = (
+        "recovery into ±0.02 rad after the jump at "
+        + "; ".join(
+            f"{t0:g} s: " + ", ".join(f"{GREEK[a]} {_fmt(r)}" for t, a, r in rec if t == t0)
+            for t0 in sorted({t for t, _, _ in rec})
+        )
+        + f" s (worst {_fmt(m.get('jump_recovery_worst'))} s)"
+    )
+    worst_ = m.get("jump_recovery_worst", math.nan)
+    return Verdict(HOLDS if worst_ <= JUMP_RECOVERY else FAILS, text)
+
+
+def judge_robust_initial(m: dict) -> Verdict:
+    """T3: from the initial errors every error inside ±TOL within ROBUST_IC_HORIZON s and
+    staying there to the end of the run."""
+    bad = _lost_targets(m, ("initial-conditions",))
+    if bad:
+        return bad
+    settle = m.get("ic_settle", math.nan)
+    text = f"all errors within ±{TOL} rad from {_fmt(settle)} s on"
+    ok = settle <= ROBUST_IC_HORIZON and settle < m.get("ic_duration", math.inf)
+    return Verdict(HOLDS if ok else FAILS, text)
+
+
+def judge_robust_sigma(m: dict) -> Verdict:
+    """T4: σ_e of each SIGMA_PRESETS run no worse than the paper preset's nominal σ_e."""
+    bad = _lost_targets(m, SIGMA_PRESETS)
+    if bad:
+        return bad
+    bound = m.get("paper_sigma_e", math.nan)
+    values = {n: m.get(f"sigma_e_{n}", math.nan) for n in SIGMA_PRESETS}
+    text = ", ".join(f"{n} {_fmt(v)}" for n, v in values.items())
+    text += f" rad² s vs paper preset's nominal {_fmt(bound)}"
+    missed = [n for n, v in values.items() if not v <= bound]
+    if missed:
+        return Verdict(FAILS, text + f" — worse: {', '.join(missed)}")
+    return Verdict(HOLDS, text)
+
+
+def judge_robust_estimates(m: dict) -> Verdict:
+    """T5: on the excitation preset all four estimates within EXCITATION_TOL of their true
+    values from some time on (to the end of the run); the paper preset's time is reported."""
+    if "robust_conv_time" not in m:
+        return Verdict(FAILS, "excitation preset not run")
+    bad = _lost_targets(m, (EXCITATION,))
+    if bad:
+        return bad
+
+    def side(prefix, label):
+        finals = ", ".join(_fmt(v, 2) for k, v in m.items()
+                           if k.startswith(f"{prefix}_final_rel_"))  # fmt: skip
+        conv = m[f"{prefix}_conv_time"]
+        when = f"from {_fmt(conv)} s" if math.isfinite(conv) else "never"
+        return f"{label}: {when} (final relative errors {finals})"
+
+    text = side("robust", ROBUST_CONTROLLER)
+    if "paper_conv_time" in m:
+        text += "; " + side("paper", "paper preset")
+    return Verdict(HOLDS if math.isfinite(m["robust_conv_time"]) else FAILS, text)
+
+
+ROBUST_TARGETS = (
+    ("T1", "every paper experiment (and the excitation preset) completes", judge_robust_complete),
+    ("T2", f"after each 1 rad state jump every error back within ±{TOL} rad within "
+           f"{JUMP_RECOVERY:g} s, staying until the next jump", judge_robust_jumps),
+    ("T3", f"from ε = ψ = θ = 0.25 rad every error within ±{TOL} rad within "
+           f"{ROBUST_IC_HORIZON:g} s", judge_robust_initial),
+    ("T4", f"σ_e of {', '.join(SIGMA_PRESETS)} no worse than the paper preset's nominal σ_e",
+     judge_robust_sigma),
+    ("T5", f"on the excitation preset all four estimates within {EXCITATION_TOL:.0%} of their "
+           "true values from some time on", judge_robust_estimates),
+)  # fmt: skip
+
+
+def assess_robust(m: dict) -> list[tuple[str, Verdict]]:
+    """(target, verdict) of the five robust targets."""
+    return [(name, judge(m)) for name, _, judge in ROBUST_TARGETS]
+
+
+def robust_assumptions(result: SimResult, controller) -> dict:
+    """Where the robust variant breaks Theorem 1's assumptions: fractions of the samples
+    that are saturated, have P̂ on a projection bound, or |θ*| at the pitch limit."""
+    s, n = result.signals, result.t.size
+    if not n:
+        return {}
+    names = ("P_eps_J", "P_eps_G", "P_psi", "P_theta")
+    lo, hi = np.asarray(controller.p_min, float), np.asarray(controller.p_max, float)
+    on_bound = np.zeros(n, bool)
+    for i, k in enumerate(names):
+        on_bound |= (s[k] <= lo[i]) | (s[k] >= hi[i])
+    limit = float(getattr(controller, "pitch_limit", math.inf))
+    at_limit = np.abs(s["theta_star"]) >= limit * (1 - 1e-12) if math.isfinite(limit) else (
+        np.zeros(n, bool))  # fmt: skip
+    sat = s.get("saturated", np.zeros(n)) > 0.5
+    return {
+        "saturated": float(np.mean(sat)),
+        "projection": float(np.mean(on_bound)),
+        "pitch_limit": float(np.mean(at_limit)),
+        "any": float(np.mean(sat | on_bound | at_limit)),
+    }
+
+
+def theta_swings(result: SimResult, times, window: float = THETA_SWING_WINDOW) -> list[float]:
+    """Range of θ* over [t, t + window] after each time (the ψ* steps)."""
+    t, ts = result.t, result.signals.get("theta_star", np.zeros(result.t.size))
+    out = []
+    for t0 in times:
+        inside = (t >= t0 - 1e-9) & (t <= t0 + window + 1e-9)
+        out.append(float(np.ptp(ts[inside])) if inside.any() else math.nan)
+    return out
+
+
+@dataclass(frozen=True)
+class RobustStudy:
+    """Everything the robust section shows: the robust runs by preset, the excitation runs
+    (robust, paper), the target numbers, the ablation, the mass-x2 probe and Monte Carlo."""
+
+    controller: object
+    runs: dict
+    excitation: SimResult | None
+    paper_excitation: SimResult | None
+    measured: dict
+    ablation: list
+    probe: list
+    assumptions: dict
+    monte_carlo: list | None
+    mc_runs: int
+
+
+def _ablations(robust) -> list[tuple[str, str, object]]:
+    """(label, change, controller): each remedy of the robust variant set back to the
+    paper's value alone."""
+    from .controllers import make_controller
+
+    paper = make_controller("adaptive")
+    inf4 = (math.inf,) * 4
+    return [
+        ("thrust floor off", "min_v1 = −∞", dataclasses.replace(robust, min_v1=-math.inf)),
+        ("adaptation not paused", "pause_when_saturated = False",
+         dataclasses.replace(robust, pause_when_saturated=False)),
+        ("no projection", "p_min = −∞, p_max = +∞",
+         dataclasses.replace(robust, p_min=tuple(-v for v in inf4), p_max=inf4)),
+        ("no pitch limit", "pitch_limit = ∞", dataclasses.replace(robust, pitch_limit=math.inf)),
+        ("paper η", f"η = {_tuple(paper.eta)}", dataclasses.replace(robust, eta=paper.eta)),
+        ("paper K", f"K = {_tuple(paper.K)}", dataclasses.replace(robust, K=paper.K)),
+        ("paper Γ", f"Γ = {_tuple(paper.gamma)}",
+         dataclasses.replace(robust, gamma=paper.gamma)),
+    ]  # fmt: skip
+
+
+def _run_with(controller, presets) -> dict[str, Run]:
+    out = {}
+    for name, sc in presets.items():
+        scenario = dataclasses.replace(sc, controller=controller)
+        result = scenario.run()
+        out[name] = Run(scenario, result, measure(scenario, result))
+    return out
+
+
+def monte_carlo_rows(runs: int = MC_RUNS, seed: int = MC_SEED) -> list[dict]:
+    """``robustness.monte_carlo`` of MC_CONTROLLERS on the MC_PRESET preset: the summary."""
+    from .robustness import monte_carlo
+    from .scenarios import PAPER_PRESETS
+
+    mc = monte_carlo(PAPER_PRESETS[MC_PRESET], list(MC_CONTROLLERS), runs=runs, seed=seed)
+    return mc.summary()
+
+
+def start_monte_carlo(runs: int = MC_RUNS, seed: int = MC_SEED) -> Callable[[], list[dict]]:
+    """Start ``robustness.monte_carlo`` (as ``monte_carlo_rows``) in a separate process, so
+    that its batch engine compiles while this process runs the presets and draws the
+    figures, and return a function that waits for the summary rows; if no process can be
+    started, or the worker fails, that function runs it here instead."""
+    from .robustness import monte_carlo
+    from .scenarios import PAPER_PRESETS
+
+    fallback = partial(monte_carlo_rows, runs, seed)
+    try:
+        import concurrent.futures
+        import multiprocessing
+
+        pool = concurrent.futures.ProcessPoolExecutor(
+            max_workers=1, mp_context=multiprocessing.get_context("spawn")
+        )
+        # robustness.monte_carlo itself, so the worker imports neither this module nor
+        # matplotlib.
+        future = pool.submit(
+            monte_carlo, PAPER_PRESETS[MC_PRESET], list(MC_CONTROLLERS), runs=runs, seed=seed
+        )
+    except (OSError, RuntimeError, ImportError):
+        return fallback
+
+    def wait() -> list[dict]:
+        try:
+            return future.result().summary()
+        except Exception:  # noqa: BLE001 - the worker died: run it here instead
+            return fallback()
+        finally:
+            pool.shutdown()
+
+    return wait
+
+
+def run_robust(
+    paper_sigma_e: float, *, monte_carlo=None, mc_runs: int = MC_RUNS, progress=None
+) -> RobustStudy:
+    """The robust variant on every paper preset and the excitation preset, the paper
+    preset on the excitation preset, the ablation, the mass-x2 probe and (``monte_carlo``:
+    a function returning the summary rows, or None) the Monte Carlo rows."""
+    from .controllers import make_controller
+    from .scenarios import PAPER_PRESETS, PRESETS
+
+    say = progress or (lambda msg: None)
+    start = time.perf_counter()
+    robust = make_controller(ROBUST_CONTROLLER)
+    runs = _run_with(robust, PAPER_PRESETS)
+    exc = dataclasses.replace(PRESETS[EXCITATION], controller=robust).run()
+    paper_exc = PRESETS[EXCITATION].run()
+    m = robust_numbers(runs, exc, paper_exc, paper_sigma_e)
+    ablation = []
+    for label, change, controller in _ablations(robust):
+        a_runs = _run_with(controller, PAPER_PRESETS)
+        a_exc = dataclasses.replace(PRESETS[EXCITATION], controller=controller).run()
+        a_m = robust_numbers(a_runs, a_exc, None, paper_sigma_e)
+        ablation.append((label, change, a_m, assess_robust(a_m)))
+    probe = []
+    mass = PAPER_PRESETS["mass-x2"]
+    psi_steps = mass.reference.step_times("psi")
+    for g in GAMMA_PSI_PROBE:
+        c = robust if g is None else dataclasses.replace(
+            robust, gamma=(*robust.gamma[:2], g, robust.gamma[3]))  # fmt: skip
+        sc = dataclasses.replace(mass, controller=c)
+        result = sc.run()
+        mm = measure(sc, result)
+        i = np.searchsorted(result.t, psi_steps[1] - 1e-9) if len(psi_steps) > 1 else 0
+        probe.append({
+            "gamma_psi": c.gamma[2], "robust": g is None, "success": result.success,
+            "sigma_e": mm["sigma_e"], **{f"sigma_e_{a}": mm[f"sigma_e_{a}"] for a in AXES},
+            "swings": theta_swings(result, psi_steps),
+            "P_psi_at_step": float(result.signals["P_psi"][min(i, result.t.size - 1)]),
+            "P_psi_true": float(result.meta["true_params"][2]),
+            "step_time": psi_steps[1] if len(psi_steps) > 1 else math.nan,
+        })  # fmt: skip
+    assumptions = {n: robust_assumptions(runs[n].result, robust)
+                   for n in ("nominal", "disturbances") if n in runs}  # fmt: skip
+    say(f"{ROBUST}: {ROBUST_CONTROLLER} on {len(runs)} presets + {EXCITATION}, ablation of "
+        f"{len(ablation)} remedies ({time.perf_counter() - start:.2f} s)")  # fmt: skip
+    rows = None
+    if monte_carlo is not None:
+        start = time.perf_counter()
+        rows = monte_carlo()
+        say(f"monte carlo: {len(MC_CONTROLLERS)} controllers × {mc_runs} runs, seed {MC_SEED} "
+            f"({time.perf_counter() - start:.2f} s waiting)")  # fmt: skip
+    return RobustStudy(robust, runs, exc, paper_exc, m, ablation, probe, assumptions, rows,
+                       mc_runs)  # fmt: skip
+
+
+#: What each target's judge checks, for the claims table.
+ROBUST_TESTS = {
+    "T1": "success of the robust variant's run on each of the six presets and on excitation",
+    "T2": f"disturbances preset: for each jump and each of e_ε, e_ψ, e_θ, the time until |e| "
+    f"stays < {TOL} rad up to the next jump (end of run after the last) ≤ {JUMP_RECOVERY:g} s",
+    "T3": f"initial-conditions preset: the time from which all |e| < {TOL} rad to the end "
+    f"≤ {ROBUST_IC_HORIZON:g} s (and before the end of the run)",
+    "T4": "σ_e of each ≤ σ_e of the paper preset's nominal run (Section 1)",
+    "T5": f"time from which every |P̂ − P|/|P| < {EXCITATION_TOL:.0%} to the end of the 120 s "
+    "run is finite (reported for the paper preset too)",
+}
+ROBUST_CLAIMS = tuple(
+    Claim(ROBUST, f"target {name} (ours, not in the paper)", text, f"{name}: {ROBUST_TESTS[name]}",
+          judge)
+    for name, text, judge in ROBUST_TARGETS
+)  # fmt: skip
+CLAIMS = (*CLAIMS, *ROBUST_CLAIMS)
+
+
+def _key_number(target: str, m: dict) -> str:
+    """The number that decides a target, short (for the ablation table)."""
+    if target == "T1":
+        lost = m.get("lost", {})
+        return "lost: " + ", ".join(lost) if lost else "all completed"
+    if target == "T2":
+        return f"worst recovery {_fmt(m.get('jump_recovery_worst'))} s"
+    if target == "T3":
+        return f"settled from {_fmt(m.get('ic_settle'))} s"
+    if target == "T4":
+        return "σ_e " + ", ".join(f"{n} {_fmt(m.get(f'sigma_e_{n}'))}" for n in SIGMA_PRESETS)
+    conv = m.get("robust_conv_time", math.nan)
+    finals = [v for k, v in m.items() if k.startswith("robust_final_rel_")]
+    return f"converged from {_fmt(conv)} s, final max rel. error {_fmt(_max(finals), 2)}"
+
+
+def _trend(a: float, b: float) -> str:
+    """'rises from a to b' / 'falls from a to b' / 'stays at a'."""
+    if a == b:
+        return f"stays at {_fmt(a)}"
+    return f"{'rises' if b > a else 'falls'} from {_fmt(a)} to {_fmt(b)}"
+
+
+def _robust_options_text(c) -> str:
+    from .controllers import make_controller
+
+    p = make_controller("adaptive")
+    return (
+        f"`{ROBUST_CONTROLLER}` (`heli3dof.controllers.ROBUST`) keeps the paper's structure — "
+        "the inverse-model adaptation and stabilising feedback of Eqs. 7–12 through the "
+        "autopilot of Eqs. 5–6 — and adds remedies, each an option that can be switched off "
+        f"alone: a **thrust floor** min_v1 = {_fmt(c.min_v1, 4)} N on v1 (keeps S = +1, so θ* "
+        f"of Eq. 6 never flips sign); a **pitch limit** |θ*| ≤ {_fmt(c.pitch_limit, 4)} rad "
+        "(u1 then realises v1 alone, u1 = v1/cos θ_max, and the yaw demand gives way); a "
+        f"**pause of the adaptation** while a signal is clipped (pause_when_saturated = "
+        f"{c.pause_when_saturated}); a **projection** of P̂ onto the box p_min = "
+        f"{_tuple(c.p_min)}, p_max = {_tuple(c.p_max)} (Eq. 10 order); and **retuned gains** "
+        f"η = {_tuple(c.eta)}, K = {_tuple(c.K)}, Γ = {_tuple(c.gamma)} (paper: η = "
+        f"{_tuple(p.eta)}, K = {_tuple(p.K)}, Γ = {_tuple(p.gamma)}), found by a random then a "
+        "local search against the targets below and kept at full precision in the code: the "
+        "tuned point is sensitive (rounding the gains to 3–5 digits moves mass-half σ_e "
+        "between 0.0125 and 0.0164). Leakage (σ = "
+        f"{_fmt(c.leakage)}) and the pitch-rate limit ({_fmt(c.pitch_rate_limit)} rad/s) "
+        f"exist but are off in the preset; θ* derivatives: {c.theta_derivative!r}, as the paper "
+        "preset. P̂(0) = " + _tuple(c.p_hat0) + " as in the paper."
+    )
+
+
+def _robust_section(study: RobustStudy | None, figures: dict[str, str], numbered) -> str:
+    """The robust-variant section; ``numbered``: (claim number, claim, verdict) of its
+    targets in the claims table."""
+    if study is None:
+        return "The robust variant was not run for this report."
+    m, c = study.measured, study.controller
+    text = [
+        _robust_options_text(c),
+        "",
+        f"It is run on every preset of `PAPER_PRESETS` and on the 120 s `{EXCITATION}` "
+        "preset (persistently exciting sums of sines, not in the paper), where the paper "
+        "preset is run as well. The five targets are ours, not claims of the paper; they are "
+        "judged by code (`heli3dof.report.judge_robust_*`) and are also in the claims table "
+        f"of Section 1 (experiment `{ROBUST}`). T4's bound is the paper preset's own nominal "
+        f"σ_e from Section 1 ({_fmt(m.get('paper_sigma_e'), 4)} rad² s).",
+        "",
+        "### Targets",
+        "",
+        _table(["#", "target", "test", "measured", "verdict"],
+               [[i, c_.quote, c_.test, v.measured, f"**{v.verdict}**"]
+                for i, c_, v in numbered]),
+        "",
+    ]  # fmt: skip
+    rows = []
+    for name, run in study.runs.items():
+        rm = run.measured
+        rows.append([name, _fmt(rm["success"]), _fmt(rm.get("sigma_e"), 4),
+                     " / ".join(_fmt(rm.get(f"sigma_e_{a}")) for a in AXES),
+                     _fmt(rm.get("sigma_c"), 4), _fmt(rm.get("final_abs_e")),
+                     _pct(rm.get("saturation_fraction"))])  # fmt: skip
+    text += [
+        f"Per preset ({ROBUST_CONTROLLER}):",
+        "",
+        _table(["preset", "kept control", "σ_e [rad² s]", "σ_e ε / ψ / θ", "σ_c [N² s]",
+                "final max |e| [rad]", "saturated"], rows),
+        "",
+    ]  # fmt: skip
+    probe = study.probe
+    if probe:
+        base = next((p for p in probe if p["robust"]), probe[0])
+        lo, hi = min(probe, key=lambda p: p["gamma_psi"]), max(probe, key=lambda p: p["gamma_psi"])
+        share_psi = _ratio(base["sigma_e_psi"], base["sigma_e"])
+        share_th = _ratio(base["sigma_e_theta"], base["sigma_e"])
+        nominal = study.runs.get("nominal")
+        nom_swing = (theta_swings(nominal.result, nominal.scenario.reference.step_times("psi"))
+                     if nominal else [])  # fmt: skip
+        prow = [[_fmt(p["gamma_psi"], 4) + (" (robust)" if p["robust"] else
+                 " (paper)" if p["gamma_psi"] == GAMMA_PSI_PROBE[0] else ""),
+                 _fmt(p["success"]), _fmt(p["sigma_e"], 4),
+                 " / ".join(_fmt(p[f"sigma_e_{a}"]) for a in AXES),
+                 f"{_fmt(p['P_psi_at_step'])} of {_fmt(p['P_psi_true'])}",
+                 ", ".join(_fmt(s, 2) for s in p["swings"])] for p in probe]  # fmt: skip
+        text += [
+            "### Why mass-x2 misses T4",
+            "",
+            "A colleague's explanation: the ψ̈* jumps of the step reference (the second "
+            "derivative of ω_n²/(s+ω_n)² jumps at each step) make v2 = Υ_ψ P̂_ψ − K_ψ s_ψ, and "
+            "so the raw θ* of Eq. 6, jump by ~0.6 rad once P̂_ψ is learnt; e_θ = θ − θ* is "
+            "scored against that raw θ*; faster learning of P_ψ (needed for T5) makes it "
+            "worse. What the code measures: θ* swings by "
+            f"{', '.join(_fmt(s, 2) for s in nom_swing)} rad within {THETA_SWING_WINDOW:g} s "
+            "of the ψ* steps on the nominal run, but on "
+            f"mass-x2 the yaw error dominates σ_e ({_pct(share_psi)} ψ, {_pct(share_th)} θ): "
+            f"P̂_ψ is still {_fmt(base['P_psi_at_step'])} of the true {_fmt(base['P_psi_true'])} "
+            f"at the {_fmt(base['step_time'])} s ψ* step (the doubled yaw inertia), so the "
+            "feedforward is weak and the yaw lags. The probe below changes Γ_ψ alone on "
+            f"mass-x2: from Γ_ψ = {_fmt(lo['gamma_psi'])} to {_fmt(hi['gamma_psi'])} e_θ's "
+            f"part of σ_e {_trend(lo['sigma_e_theta'], hi['sigma_e_theta'])}, the ψ part "
+            f"{_trend(lo['sigma_e_psi'], hi['sigma_e_psi'])} and the total "
+            f"{_trend(lo['sigma_e'], hi['sigma_e'])}; the largest θ* swing after a ψ* step "
+            f"{_trend(_max(lo['swings']), _max(hi['swings']))}. So faster P_ψ learning does "
+            "raise the pitch part, as the colleague found, but on mass-x2 the miss comes from "
+            "the yaw error, which faster learning reduces.",
+            "",
+            _table(["Γ_ψ", "kept control", "σ_e mass-x2", "σ_e ε / ψ / θ",
+                    f"P̂_ψ at the {_fmt(base['step_time'])} s ψ* step (true)",
+                    f"θ* swing after each ψ* step [rad], {THETA_SWING_WINDOW:g} s"], prow),
+            "",
+        ]  # fmt: skip
+    arow = []
+    for label, change, am, verdicts in study.ablation:
+        failed = [f"{t} ({_key_number(t, am)})" for t, v in verdicts if v.verdict != HOLDS]
+        arow.append([label, change, *(("✓" if v.verdict == HOLDS else "✗") for _, v in verdicts),
+                     "; ".join(failed) or "none"])  # fmt: skip
+    text += [
+        "### Ablation: one remedy back to the paper's value",
+        "",
+        f"Each row is `dataclasses.replace(make_controller('{ROBUST_CONTROLLER}'), …)` with one "
+        "remedy set back to the paper's value, run on the six presets and the excitation "
+        "preset and judged by the same code (✓ holds, ✗ does not hold):",
+        "",
+        _table(["remedy removed", "change", *(t for t, *_ in ROBUST_TARGETS),
+                "targets that then fail (key number)"], arow),
+        "",
+    ]  # fmt: skip
+    text += ["### Monte Carlo robustness", ""]
+    if study.monte_carlo is None:
+        text += ["Not run for this report.", ""]
+    else:
+        mrow = [[r["controller"], r["runs"], _pct(r["success_rate"]),
+                 *(_fmt(r.get(f"sigma_e_q{q}"), 3) for q in (50, 90, 99))]
+                for r in study.monte_carlo]  # fmt: skip
+        fewer = (f" **This report runs {study.mc_runs} draws, not {MC_RUNS}**, to keep "
+                 "`heli3dof reproduce` short." if study.mc_runs != MC_RUNS else "")  # fmt: skip
+        text += [
+            f"`robustness.monte_carlo` on the `{MC_PRESET}` preset, {study.mc_runs} draws, seed "
+            f"**{MC_SEED}**: every mass, length and inertia of the plant scaled independently "
+            "by U(0.5, 1.5) and the initial angles drawn from U(−0.25, 0.25) rad; the same "
+            "plants and initial states for every controller; σ_e quantiles over the runs that "
+            f"kept control.{fewer} Command:",
+            "",
+            f"    {MC_COMMAND}",
+            "",
+            _table(["controller", "runs", "kept control", "σ_e 50 %", "σ_e 90 %", "σ_e 99 %"],
+                   mrow),
+            "",
+        ]  # fmt: skip
+    lrow = []
+    for name, a in study.assumptions.items():
+        lm = study.runs[name].measured
+        lrow.append([name, lm.get("lyap_w_steps"), _pct(lm.get("lyap_w_decrease_fraction")),
+                     _pct(lm.get("lyap_w_increase_fraction")),
+                     _pct(lm.get("lyap_w_increase_clean")),
+                     _pct(a["saturated"]), _pct(a["projection"]), _pct(a["pitch_limit"]),
+                     _pct(lm.get("theta_mismatch_fraction")), _pct(a["any"])])  # fmt: skip
+    text += [
+        "### Lyapunov function",
+        "",
+        "The same V_weighted as in Section 5 (signal `V_weighted`, with the robust variant's "
+        "Γ), step by step. Theorem 1 assumes no saturation, θ = θ*, continuous time, and — "
+        "for the robust variant — nothing that changes the control law or the adaptation: "
+        "the projection (P̂ on a bound of the box) and the pitch limit (|θ*| at θ_max) "
+        "break the assumptions as the saturation does.",
+        "",
+        _table(["run", "steps", "V_w decreases", "V_w increases",
+                f"increases, unsaturated and |e_θ| < {THETA_MATCH:g} rad", "saturated",
+                "P̂ on a projection bound", "|θ*| at the pitch limit",
+                f"|e_θ| ≥ {THETA_MATCH:g} rad", "any of sat./proj./limit"], lrow),
+        "",
+    ]  # fmt: skip
+    if "robust_disturbances" in figures:
+        text += [f"![{ROBUST_CONTROLLER} on the disturbances preset]"
+                 f"({figures['robust_disturbances']})"]  # fmt: skip
+    return "\n".join(text).rstrip()
+
+
 # ----------------------------------------------------------------------------- report
 
 
@@ -1245,10 +1882,10 @@ def _comparison_section(rows: dict[str, dict], numbered, runs: list[Run]) -> str
     sc = sc or PRESETS[COMPARISON_PRESET]
     names = list(rows)
     text = [
-        f"The `{COMPARISON_PRESET}` preset ({sc.duration:g} s, the reference of Section 3) is "
+        f"The `{COMPARISON_PRESET}` preset ({sc.duration:g} s, the reference of Section 4) is "
         f"run once with each of {', '.join(f'`{n}`' for n in names)} "
         "(`heli3dof.compare.run_comparison`; every metric in `compare.csv` and `compare.md`, "
-        f"the Fig. 9 panels in `{COMPARISON_FIGURE}`, Section 6). The paper compares with “a "
+        f"the Fig. 9 panels in `{COMPARISON_FIGURE}`, Section 7). The paper compares with “a "
         "conventional PID controller and the adaptive sliding-mode controller (SMC) presented "
         "in Li et al. (2015b)” but prints neither their equations nor their gains. **The PID "
         "gains and the SMC law and its gains are therefore ours**, not Li et al.'s; the "
@@ -1321,7 +1958,7 @@ def _comparison_section(rows: dict[str, dict], numbered, runs: list[Run]) -> str
             f"drives v1 across zero {s['v1_sign_changes']} times (down to {_fmt(s['min_v1'])} N, "
             f"against the {_fmt(sc.plant.hover_thrust)} N hover thrust; proposed: "
             f"{a['v1_sign_changes']} times), and θ* = atan(v2/(cos ε·v1)) — an atan, not atan2 "
-            "(Section 3) — flips sign with v1: θ* travels "
+            "(Section 4) — flips sign with v1: θ* travels "
             f"{_fmt(s['theta_star_variation'])} rad in total against "
             f"{_fmt(s['theta_variation'])} rad of θ (proposed: {_fmt(a['theta_star_variation'])} "
             f"and {_fmt(a['theta_variation'])}). The pitch loop, clipped in "
@@ -1371,13 +2008,18 @@ def _comparison_section(rows: dict[str, dict], numbered, runs: list[Run]) -> str
     return "\n".join(text).rstrip()
 
 
-def render_report(runs: list[Run], figures: dict[str, str], comparison=None) -> str:
-    """report.md from the runs, the figure files (name -> relative path) and the
-    controller comparison (a ``heli3dof.compare.Comparison``, or None: not run)."""
+def render_report(
+    runs: list[Run], figures: dict[str, str], comparison=None, robust: RobustStudy | None = None
+) -> str:
+    """report.md from the runs, the figure files (name -> relative path), the controller
+    comparison (a ``heli3dof.compare.Comparison``, or None: not run) and the robust-variant
+    study (``run_robust``, or None: not run)."""
     measured = {r.scenario.name: r.measured for r in runs}
     rows = comparison_rows(comparison) if comparison is not None else {}
     if rows:
         measured[COMPARISON] = rows
+    if robust is not None:
+        measured[ROBUST] = robust.measured
     verdicts = assess(measured)
     lines = [
         "# Reproduction report: Adaptive Control of a 3-DOF Helicopter Under Structured and "
@@ -1388,7 +2030,7 @@ def render_report(runs: list[Run], figures: dict[str, str], comparison=None) -> 
         "",
         "Every preset of `heli3dof.scenarios.PAPER_PRESETS` was run once (controller: "
         + ", ".join(sorted({str(getattr(r.scenario.controller, "name", "?")) for r in runs}))
-        + "; its gains and P̂(0) are listed in Section 3):",
+        + "; its gains and P̂(0) are listed in Section 4):",
         "",
     ]
     for run in runs:
@@ -1409,7 +2051,7 @@ def render_report(runs: list[Run], figures: dict[str, str], comparison=None) -> 
         "The verdicts are decided by code (`heli3dof.report.judge_*`) from the numbers in the "
         "*measured* column, against the thresholds listed below the table. Nothing was tuned "
         "to make a claim hold: the presets follow the paper, with the interpretation choices "
-        "of Section 3 of this report. A run that lost control fails every claim made on it.",
+        "of Section 4 of this report. A run that lost control fails every claim made on it.",
         "",
     ]
     claim_rows = [
@@ -1417,6 +2059,8 @@ def render_report(runs: list[Run], figures: dict[str, str], comparison=None) -> 
         for i, (c, v) in enumerate(verdicts)
     ]
     numbered = [(i + 1, c, v) for i, (c, v) in enumerate(verdicts) if c.experiment == COMPARISON]
+    robust_numbered = [(i + 1, c, v) for i, (c, v) in enumerate(verdicts)
+                       if c.experiment == ROBUST]  # fmt: skip
     lines.append(
         _table(["#", "experiment", "source", "paper", "test", "measured", "verdict"], claim_rows)
     )
@@ -1430,6 +2074,10 @@ def render_report(runs: list[Run], figures: dict[str, str], comparison=None) -> 
         mine = [v.verdict for c, v in verdicts if c.experiment == COMPARISON]
         kept = all(r["success"] for r in rows.values())
         per_exp.append([COMPARISON, COMPARISON_SOURCE, _fmt(kept), worst(mine)])
+    if robust is not None:
+        mine = [v.verdict for c, v in verdicts if c.experiment == ROBUST]
+        per_exp.append([ROBUST, f"— ({ROBUST_CONTROLLER}, our targets)",
+                        _fmt(robust.measured["success"]), worst(mine)])  # fmt: skip
     lines.append(_table(["experiment", "paper figure", "kept control", "verdict"], per_exp))
     counts = {k: sum(v.verdict == k for _, v in verdicts) for k in (HOLDS, CAVEAT, FAILS)}
     lines += [
@@ -1458,7 +2106,11 @@ def render_report(runs: list[Run], figures: dict[str, str], comparison=None) -> 
         f"of the proposed method's (a caveat when σ_c of v2 + u2 differs by more than a "
         f"factor {TABLE2_FACTOR:g}); errors “to zero”: final |e| < {TOL} rad; chattering: "
         f"control variation of smc ≥ {CHATTER_HOLDS:g}× smc-boundary's (caveat ≥ "
-        f"{CHATTER_CAVEAT:g}×); lqr (no θ*) compared on σ_e of ε + ψ.",
+        f"{CHATTER_CAVEAT:g}×); lqr (no θ*) compared on σ_e of ε + ψ;",
+        f"- robust targets (ours, Section 3): T2 recovery within {JUMP_RECOVERY:g} s after "
+        f"each jump, T3 within {ROBUST_IC_HORIZON:g} s, T4 σ_e ≤ the paper preset's nominal "
+        f"σ_e, T5 every estimate within {EXCITATION_TOL:.0%} from some time on; each holds or "
+        "does not hold (no caveat).",
         "",
         "### Runs that lost control",
         "",
@@ -1481,7 +2133,11 @@ def render_report(runs: list[Run], figures: dict[str, str], comparison=None) -> 
         "",
         _comparison_section(rows, numbered, runs),
         "",
-        "## 3. Interpretation choices",
+        f"## 3. Robust variant ({ROBUST_CONTROLLER})",
+        "",
+        _robust_section(robust, figures, robust_numbered),
+        "",
+        "## 4. Interpretation choices",
         "",
         "Every row of DESIGN.md §3 (what the paper leaves open), with what the code does; the "
         "last rows are further choices made in the code.",
@@ -1491,16 +2147,16 @@ def render_report(runs: list[Run], figures: dict[str, str], comparison=None) -> 
             interpretation_rows(runs, rows),
         ),
         "",
-        "## 4. Lyapunov function (Theorem 1)",
+        "## 5. Lyapunov function (Theorem 1)",
         "",
         _lyapunov_section(runs, figures),
         "",
-        "## 5. Metrics",
+        "## 6. Metrics",
         "",
         "Also in `metrics.csv` (one row per experiment, full precision) and `metrics.md`.",
         "",
         metrics_markdown(runs),
-        "## 6. Figures",
+        "## 7. Figures",
         "",
     ]
     captions = {
@@ -1516,12 +2172,13 @@ def render_report(runs: list[Run], figures: dict[str, str], comparison=None) -> 
         "(c) adaptive control our adaptive; smc-boundary and lqr are ours only",
         "sine": "Fig. 10 — sine references",
         "lyapunov_nominal": "V and V_weighted along the nominal run, saturated samples shaded",
+        "robust_disturbances": f"{ROBUST_CONTROLLER} on the disturbances preset (Section 3)",
     }
     for key, path in figures.items():
         caption = captions.get(key, f"{key}: response")
         lines += [f"**{caption}** (`{path}`)", "", f"![{caption}]({path})", ""]
     lines += [
-        "## 7. Files",
+        "## 8. Files",
         "",
         "- `<experiment>.csv`: one row per 10 ms sample — time, states, references, errors, "
         "inputs, rotor forces and every controller signal (v1, v2, θ*, saturation flag, s, P̂, "
@@ -1530,14 +2187,18 @@ def render_report(runs: list[Run], figures: dict[str, str], comparison=None) -> 
         "parameters, version), success, message and metrics;",
         "- `metrics.csv`, `metrics.md`: the metrics above, one row per experiment;",
         "- `compare.csv`, `compare.md`: the comparison of Section 2, one row per controller "
-        "(σ_e and σ_c with their parts, σ_e of ε + ψ, max |e|, saturation, control variation).",
+        "(σ_e and σ_c with their parts, σ_e of ε + ψ, max |e|, saturation, control variation);",
+        "- `monte_carlo.csv`: the Monte Carlo summary of Section 3 (seed, success rate, σ_e "
+        "quantiles per controller).",
         "",
     ]
     return "\n".join(lines)
 
 
-def _figures(runs: list[Run], comparison=None) -> dict[str, tuple[str, Callable[[], object]]]:
-    """Figure key -> (file name, builder) for the runs (and comparison) present."""
+def _figures(
+    runs: list[Run], comparison=None, robust: RobustStudy | None = None
+) -> dict[str, tuple[str, Callable[[], object]]]:
+    """Figure key -> (file name, builder) for the runs (and comparison, robust study)."""
     by_name = {r.scenario.name: r for r in runs}
     out: dict[str, tuple[str, Callable]] = {}
     compared = comparison.by_scenario().get(COMPARISON_PRESET) if comparison else None
@@ -1574,14 +2235,25 @@ def _figures(runs: list[Run], comparison=None) -> dict[str, tuple[str, Callable[
         out["lyapunov_nominal"] = ("lyapunov_nominal.png", partial(
             plots.lyapunov_figure, by_name["nominal"].result,
             title="Lyapunov functions of Theorem 1, nominal run"))  # fmt: skip
+    if robust is not None and "disturbances" in robust.runs:
+        run = robust.runs["disturbances"]
+        jumps = _jump_times(run.scenario)
+        title = f"{ROBUST_CONTROLLER}: {run.scenario.description}"
+        out["robust_disturbances"] = (ROBUST_FIGURE, partial(
+            plots.response_figure, run.result, title=title, events=jumps))  # fmt: skip
     order = ["reference", "nominal", "estimates", "disturbances", "mass", "initial-conditions",
-             "comparison", "sine", "lyapunov_nominal"]  # fmt: skip
+             "comparison", "sine", "lyapunov_nominal", "robust_disturbances"]  # fmt: skip
     return dict(sorted(out.items(), key=lambda kv: order.index(kv[0]) if kv[0] in order else 99))
 
 
-def write_outputs(out_dir, runs: list[Run], *, comparison=None, progress=None) -> Path:
+def write_outputs(
+    out_dir, runs: list[Run], *, comparison=None, robust=None, monte_carlo=None, progress=None
+) -> Path:
     """Series, metrics, figures and report.md of ``runs`` (and compare.csv, compare.md and
-    fig9_comparison.png of ``comparison``) into ``out_dir``; returns the report path."""
+    fig9_comparison.png of ``comparison``; monte_carlo.csv and the robust figure of
+    ``robust``) into ``out_dir``; returns the report path. ``monte_carlo``: a function
+    returning the Monte Carlo rows of ``robust``, called after the figures are drawn (it may
+    wait for a separate process, see ``start_monte_carlo``)."""
     say = progress or (lambda msg: None)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -1601,14 +2273,26 @@ def write_outputs(out_dir, runs: list[Run], *, comparison=None, progress=None) -
 
         write_comparison(comparison, out, figures=False)
     figures = {}
-    for key, (file, build) in _figures(runs, comparison).items():
+    for key, (file, build) in _figures(runs, comparison, robust).items():
         start = time.perf_counter()
         plots.save_png(build(), out / file)
         figures[key] = file
         say(f"figure {file} ({time.perf_counter() - start:.1f} s)")
+    if robust is not None and monte_carlo is not None:
+        start = time.perf_counter()
+        robust = dataclasses.replace(robust, monte_carlo=monte_carlo())
+        say(f"monte carlo: {len(MC_CONTROLLERS)} controllers × {robust.mc_runs} runs, seed "
+            f"{MC_SEED} ({time.perf_counter() - start:.2f} s waiting)")  # fmt: skip
+    if robust is not None and robust.monte_carlo is not None:
+        with atomic_write(out / "monte_carlo.csv") as fh:
+            keys = list(robust.monte_carlo[0]) if robust.monte_carlo else []
+            writer = csv.writer(fh, lineterminator="\n")
+            writer.writerow(["seed", *keys])
+            writer.writerows([[MC_SEED, *(_csv_value(r[k]) for k in keys)]
+                              for r in robust.monte_carlo])  # fmt: skip
     path = out / "report.md"
     with atomic_write(path) as fh:
-        fh.write(render_report(runs, figures, comparison))
+        fh.write(render_report(runs, figures, comparison, robust))
     say(f"wrote {path}")
     return path
 
@@ -1651,13 +2335,23 @@ def run_nominal_comparison(controllers=None, *, progress=None):
     return comparison
 
 
-def reproduce(out_dir, *, progress=None) -> Path:
-    """Run every preset once and the controller comparison on the nominal preset, and write
-    the series, metrics, comparison tables, figures and report into ``out_dir``; returns the
+def reproduce(out_dir, *, progress=None, mc_runs: int = MC_RUNS) -> Path:
+    """Run every preset once, the controller comparison on the nominal preset and the
+    robust-variant study (with its Monte Carlo batch of ``mc_runs`` draws, started first in
+    a separate process so that its compilation overlaps the runs and figures here; it is
+    collected after the figures), and write the
+    series, metrics, comparison tables, figures and report into ``out_dir``; returns the
     path of report.md. ``progress`` gets one-line status messages."""
+    monte_carlo = start_monte_carlo(mc_runs, MC_SEED)
     runs = run_presets(progress=progress)
     comparison = run_nominal_comparison(progress=progress)
-    return write_outputs(out_dir, runs, comparison=comparison, progress=progress)
+    nominal = next((r for r in runs if r.scenario.name == "nominal"), None)
+    paper_sigma_e = nominal.measured["sigma_e"] if nominal else math.nan
+    robust = run_robust(paper_sigma_e, mc_runs=mc_runs, progress=progress)
+    return write_outputs(
+        out_dir, runs, comparison=comparison, robust=robust, monte_carlo=monte_carlo,
+        progress=progress,
+    )  # fmt: skip
 
 
 __all__ = [
@@ -1690,5 +2384,12 @@ __all__ = [
     "reproduce",
     "run_nominal_comparison",
     "run_presets",
+    "run_robust",
+    "assess_robust",
+    "judge_robust_complete",
+    "judge_robust_jumps",
+    "judge_robust_initial",
+    "judge_robust_sigma",
+    "judge_robust_estimates",
     "write_outputs",
 ]
