@@ -38,7 +38,7 @@ _VMIN, _PAUSE, _LEAK, _PLO, _PHI = (AUTOPILOT_SIZE + 10 + i for i in (0, 1, 2, 3
 _PHAT = MEMORY_SIZE
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def adaptive_step(cp, cs, y, r, sig):
     """One sample of the controller: returns (u1, u2), updates ``cs`` and writes ``sig``."""
     eps, psi, theta, d_eps, d_psi, d_theta = y[0], y[1], y[2], y[3], y[4], y[5]

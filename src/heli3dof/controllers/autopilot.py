@@ -18,7 +18,7 @@ THETA_DERIVATIVES = ("difference", "filter", "zero")
 SATURATIONS = ("virtual", "inputs", "none")
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def thrust_and_pitch(v1, v2, eps):
     """(u1, θ*) from the virtual inputs (Eqs. 5 and 6) [N, rad]."""
     cos_eps = math.cos(eps)
@@ -29,7 +29,7 @@ def thrust_and_pitch(v1, v2, eps):
     return u1, math.atan(v2 / (cos_eps * v1))
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def clip(value, limit):
     """``value`` limited to ±``limit``; returns (clipped value, 1.0 if clipped else 0.0)."""
     if value > limit:
@@ -53,7 +53,7 @@ def command_filter_matrices(bandwidth: float, dt: float) -> np.ndarray:
     ])  # fmt: skip
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def pitch_command(method, theta_star, dt, filt, mem):
     """Pitch command (θ_c, θ̇_c, θ̈_c) for the pitch loop from θ* at this sample.
 
@@ -105,7 +105,7 @@ def autopilot_vector(
     return np.concatenate([head, filt, [filter_bandwidth, pitch_limit, pitch_rate_limit]])
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def realise(cp, memory, v1, v2, eps):
     """Saturation, Eqs. 5–6 and the pitch command for the virtual inputs (v1, v2).
 
@@ -129,7 +129,7 @@ def realise(cp, memory, v1, v2, eps):
     return v1, v2, u1, theta_star, th_c, dth_c, ddth_c, sat
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def limit_u2(cp, u2, sat):
     """u2 clipped unless saturation is 'none'; returns (u2, saturated)."""
     if cp[1] != 2.0:

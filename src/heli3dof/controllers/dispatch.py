@@ -12,7 +12,7 @@ from .smc import KIND as SMC
 from .smc import smc_step
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def controller_step(kind, cp, cs, y, r, sig):
     """(u1, u2) of the built-in controller ``kind``; updates ``cs`` and ``sig`` in place."""
     if kind == ADAPTIVE:

@@ -50,7 +50,7 @@ def lqr_gain(model: HeliParams, q, r) -> tuple[np.ndarray, np.ndarray]:
     return np.linalg.solve(np.diag(r), b.T @ p), p
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def lqr_step(cp, cs, y, r, sig):
     """One sample of the LQR: returns (u1, u2), updates the integrators ``cs``."""
     z = np.empty(8)

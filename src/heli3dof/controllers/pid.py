@@ -33,20 +33,20 @@ _KP, _KI, _KD, _DMODE = AUTOPILOT_SIZE, AUTOPILOT_SIZE + 3, AUTOPILOT_SIZE + 6, 
 _INT = MEMORY_SIZE
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _pid(cp, cs, axis, e, rate, rate_ref):
     d = rate if cp[_DMODE] == 0.0 else rate - rate_ref
     return -cp[_KP + axis] * e - cp[_KI + axis] * cs[_INT + axis] - cp[_KD + axis] * d
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _integrate(cs, axis, e, raw, clipped, dt):
     """Conditional integration: hold while clipped and integrating would push further."""
     if not (clipped and (-e) * raw > 0.0):
         cs[_INT + axis] += e * dt
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def pid_step(cp, cs, y, r, sig):
     """One sample of the PID autopilot: returns (u1, u2), updates ``cs``, writes ``sig``."""
     dt = cp[3]

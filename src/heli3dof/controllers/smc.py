@@ -33,25 +33,25 @@ _LAM, _K, _GAMMA, _KMAX, _PHI, _DEAD, _MODE = (AUTOPILOT_SIZE + 3 * i for i in r
 _GAIN = MEMORY_SIZE
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _switch(cp, axis, s):
     if cp[_MODE] == 0.0:
         return 0.0 if s == 0.0 else math.copysign(1.0, s)
     return min(1.0, max(-1.0, s / cp[_PHI + axis]))
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _law(cp, cs, axis, s):
     return -cp[_K + axis] * s - cs[_GAIN + axis] * _switch(cp, axis, s)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _adapt(cp, cs, axis, s, dt):
     k = cs[_GAIN + axis] + dt * cp[_GAMMA + axis] * max(abs(s) - cp[_DEAD + axis], 0.0)
     cs[_GAIN + axis] = min(k, cp[_KMAX + axis])
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def smc_step(cp, cs, y, r, sig):
     """One sample of the adaptive SMC autopilot: returns (u1, u2), updates ``cs``."""
     dt = cp[3]
