@@ -430,3 +430,16 @@ def test_batch_with_one_controller_per_run_and_per_run_x0():
 def test_batch_rejects_mismatched_controllers():
     with pytest.raises(ConfigError, match="one configuration per plant"):
         simulate_batch(PLANTS, None, Reference(), duration=1.0, controllers=[AdaptiveController()])
+
+
+def test_serial_batch_equals_the_parallel_batch():
+    s = scenarios.PRESETS["nominal"]
+    plants = [HeliParams().with_mass_factor(f) for f in (0.5, 1.0, 1.7)]
+    runs = [
+        simulate_batch(
+            plants, s.controller, s.reference, duration=3.0, keep_series=True, parallel=p
+        )
+        for p in (True, False)
+    ]
+    for field in ("status", "samples", "metrics", "x", "u", "signals"):
+        np.testing.assert_array_equal(getattr(runs[0], field), getattr(runs[1], field))

@@ -204,6 +204,12 @@ def _batch(
     return status, samples, metrics
 
 
+#: The same batch compiled without threads: it calls the single-run ``_loop`` already
+#: compiled for ``simulate`` instead of recompiling it, so it starts in a fraction of the
+#: parallel version's cold compile (useful for short batches in a fresh process).
+_batch_serial = njit(cache=True)(getattr(_batch, "py_func", _batch))
+
+
 @lru_cache(maxsize=32)
 def _cached_reference(reference: Reference, n: int, dt: float) -> np.ndarray:
     table = reference.sample(np.arange(n) * dt)
@@ -334,12 +340,14 @@ def simulate_batch(
     limits: Limits = Limits(),
     controllers=None,
     keep_series: bool = False,
+    parallel: bool = True,
 ) -> BatchResult:
     """Run N closed loops in parallel (numba ``prange``), one per plant in ``plants``.
 
     ``x0`` is (6,) or (N, 6); ``controllers`` optionally gives one configuration of the same
     controller type per run (e.g. swept gains) instead of the shared ``controller``.
-    Each run is exactly the single-run loop of ``simulate``.
+    Each run is exactly the single-run loop of ``simulate``. ``parallel=False`` runs them on
+    one thread (same results; much shorter first compile).
     """
     n = _check_timing(duration, fs, substeps)
     dt = 1.0 / fs
@@ -359,7 +367,7 @@ def simulate_batch(
     shape = (N, n) if keep_series else (0, 0)
     X, U = np.zeros((*shape, 6)), np.zeros((*shape, 2))
     S = np.zeros((*shape, n_sig if keep_series else 0))
-    status, samples, metrics = _batch(
+    status, samples, metrics = (_batch if parallel else _batch_serial)(
         P, X0, kind, CP, CS, refs, jumps, torques, offsets, dt, substeps, limits.vector(),
         n_sig, X, U, S, 4 * numba.get_num_threads(),
     )  # fmt: skip

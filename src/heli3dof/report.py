@@ -1360,47 +1360,16 @@ def _run_with(controller, presets) -> dict[str, Run]:
 
 
 def monte_carlo_rows(runs: int = MC_RUNS, seed: int = MC_SEED) -> list[dict]:
-    """``robustness.monte_carlo`` of MC_CONTROLLERS on the MC_PRESET preset: the summary."""
+    """``robustness.monte_carlo`` of MC_CONTROLLERS on the MC_PRESET preset: the summary.
+
+    It runs on one thread (``parallel=False``): that batch reuses the single-run loop
+    compiled for the presets, where the threaded one would first compile for ~20 s.
+    """
     from .robustness import monte_carlo
     from .scenarios import PAPER_PRESETS
 
-    mc = monte_carlo(PAPER_PRESETS[MC_PRESET], list(MC_CONTROLLERS), runs=runs, seed=seed)
-    return mc.summary()
-
-
-def start_monte_carlo(runs: int = MC_RUNS, seed: int = MC_SEED) -> Callable[[], list[dict]]:
-    """Start ``robustness.monte_carlo`` (as ``monte_carlo_rows``) in a separate process, so
-    that its batch engine compiles while this process runs the presets and draws the
-    figures, and return a function that waits for the summary rows; if no process can be
-    started, or the worker fails, that function runs it here instead."""
-    from .robustness import monte_carlo
-    from .scenarios import PAPER_PRESETS
-
-    fallback = partial(monte_carlo_rows, runs, seed)
-    try:
-        import concurrent.futures
-        import multiprocessing
-
-        pool = concurrent.futures.ProcessPoolExecutor(
-            max_workers=1, mp_context=multiprocessing.get_context("spawn")
-        )
-        # robustness.monte_carlo itself, so the worker imports neither this module nor
-        # matplotlib.
-        future = pool.submit(
-            monte_carlo, PAPER_PRESETS[MC_PRESET], list(MC_CONTROLLERS), runs=runs, seed=seed
-        )
-    except (OSError, RuntimeError, ImportError):
-        return fallback
-
-    def wait() -> list[dict]:
-        try:
-            return future.result().summary()
-        except Exception:  # noqa: BLE001 - the worker died: run it here instead
-            return fallback()
-        finally:
-            pool.shutdown()
-
-    return wait
+    preset = PAPER_PRESETS[MC_PRESET]
+    return monte_carlo(preset, list(MC_CONTROLLERS), runs=runs, seed=seed, parallel=False).summary()
 
 
 def run_robust(
@@ -2252,8 +2221,7 @@ def write_outputs(
     """Series, metrics, figures and report.md of ``runs`` (and compare.csv, compare.md and
     fig9_comparison.png of ``comparison``; monte_carlo.csv and the robust figure of
     ``robust``) into ``out_dir``; returns the report path. ``monte_carlo``: a function
-    returning the Monte Carlo rows of ``robust``, called after the figures are drawn (it may
-    wait for a separate process, see ``start_monte_carlo``)."""
+    returning the Monte Carlo rows of ``robust``, called after the figures are drawn."""
     say = progress or (lambda msg: None)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -2282,7 +2250,7 @@ def write_outputs(
         start = time.perf_counter()
         robust = dataclasses.replace(robust, monte_carlo=monte_carlo())
         say(f"monte carlo: {len(MC_CONTROLLERS)} controllers × {robust.mc_runs} runs, seed "
-            f"{MC_SEED} ({time.perf_counter() - start:.2f} s waiting)")  # fmt: skip
+            f"{MC_SEED} ({time.perf_counter() - start:.2f} s)")  # fmt: skip
     if robust is not None and robust.monte_carlo is not None:
         with atomic_write(out / "monte_carlo.csv") as fh:
             keys = list(robust.monte_carlo[0]) if robust.monte_carlo else []
@@ -2337,12 +2305,10 @@ def run_nominal_comparison(controllers=None, *, progress=None):
 
 def reproduce(out_dir, *, progress=None, mc_runs: int = MC_RUNS) -> Path:
     """Run every preset once, the controller comparison on the nominal preset and the
-    robust-variant study (with its Monte Carlo batch of ``mc_runs`` draws, started first in
-    a separate process so that its compilation overlaps the runs and figures here; it is
-    collected after the figures), and write the
+    robust-variant study (with its Monte Carlo batch of ``mc_runs`` draws), and write the
     series, metrics, comparison tables, figures and report into ``out_dir``; returns the
     path of report.md. ``progress`` gets one-line status messages."""
-    monte_carlo = start_monte_carlo(mc_runs, MC_SEED)
+    monte_carlo = partial(monte_carlo_rows, mc_runs, MC_SEED)
     runs = run_presets(progress=progress)
     comparison = run_nominal_comparison(progress=progress)
     nominal = next((r for r in runs if r.scenario.name == "nominal"), None)

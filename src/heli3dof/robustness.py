@@ -74,9 +74,10 @@ def monte_carlo(
     seed: int = 0,
     spread: float = 0.5,
     max_error: float = 0.25,
+    parallel: bool = True,
 ) -> MonteCarlo:
     """Run ``scenario`` for each controller (registry names) over ``runs`` random plants and
-    initial errors drawn from ``seed``."""
+    initial errors drawn from ``seed`` (``parallel``: see ``simulate_batch``)."""
     rng = np.random.default_rng(np.random.SeedSequence(seed))
     plants = sample_plants(rng, runs, spread, scenario.plant)
     x0 = sample_initial_states(rng, runs, max_error)
@@ -84,7 +85,7 @@ def monte_carlo(
         name: simulate_batch(
             plants, make_controller(name), scenario.reference, duration=scenario.duration,
             fs=scenario.fs, substeps=scenario.substeps, x0=x0,
-            disturbances=scenario.disturbances, limits=scenario.limits,
+            disturbances=scenario.disturbances, limits=scenario.limits, parallel=parallel,
         )
         for name in controllers
     }  # fmt: skip
