@@ -310,6 +310,14 @@ def _graded(value: float, holds_below: float, caveat_below: float, text: str) ->
     return Verdict(CAVEAT if value < caveat_below else FAILS, text)
 
 
+def _settled(m: dict, final: float, extra: bool, text: str) -> Verdict:
+    """Does not hold unless the final error is within TOL; holds when every event also
+    settled and ``extra`` is true; a caveat otherwise."""
+    if not final < TOL:
+        return Verdict(FAILS, text)
+    return Verdict(HOLDS if not _unsettled(m) and extra else CAVEAT, text)
+
+
 def judge_disturbance(m: dict) -> Verdict:
     """Errors decay after each jump (settling into ±TOL before the next event, final error
     within TOL) without significant overshoot (< OVERSHOOT of the jump)."""
@@ -319,11 +327,7 @@ def judge_disturbance(m: dict) -> Verdict:
     final, over = m.get("final_abs_e", math.nan), m.get("overshoot", math.nan)
     text = f"final max |e| = {_fmt(final)} rad; overshoot {_pct(over)} of the jump; "
     text += _settling_text(m)
-    if not final < TOL:
-        return Verdict(FAILS, text)
-    if not _unsettled(m) and not over >= OVERSHOOT:
-        return Verdict(HOLDS, text)
-    return Verdict(CAVEAT, text)
+    return _settled(m, final, not over >= OVERSHOOT, text)
 
 
 def judge_saturation(m: dict) -> Verdict:
@@ -344,11 +348,7 @@ def judge_initial(m: dict) -> Verdict:
         return lost
     final = m.get("final_abs_e", math.nan)
     text = f"final max |e| = {_fmt(final)} rad; {_settling_text(m)}"
-    if not final < TOL:
-        return Verdict(FAILS, text)
-    if not _unsettled(m) and m.get("settling", math.inf) <= IC_HORIZON:
-        return Verdict(HOLDS, text)
-    return Verdict(CAVEAT, text)
+    return _settled(m, final, m.get("settling", math.inf) <= IC_HORIZON, text)
 
 
 def judge_initial_saturation(m: dict) -> Verdict:
@@ -512,14 +512,17 @@ def judge_highest_smc_effort(rows: dict) -> Verdict:
     return Verdict(HOLDS if highest else FAILS, text)
 
 
+def _final_errors(row: dict) -> str:
+    return ", ".join(f"{GREEK[x]} {_fmt(row.get(f'final_abs_e_{x}'))}" for x in AXES)
+
+
 def judge_errors_to_zero(rows: dict) -> Verdict:
     """The proposed method's final max |e| (last FINAL_WINDOW s, every axis) below TOL."""
     bad = _not_ready(rows, ("adaptive",))
     if bad:
         return bad
     a = rows["adaptive"]
-    parts = ", ".join(f"{GREEK[x]} {_fmt(a.get(f'final_abs_e_{x}'))}" for x in AXES)
-    text = f"proposed, final |e|: {parts} rad"
+    text = f"proposed, final |e|: {_final_errors(a)} rad"
     return Verdict(HOLDS if a.get("final_abs_e", math.nan) < TOL else FAILS, text)
 
 
@@ -530,8 +533,7 @@ def judge_smc_residual(rows: dict) -> Verdict:
     if bad:
         return bad
     s = rows["smc"]
-    parts = ", ".join(f"{GREEK[x]} {_fmt(s.get(f'final_abs_e_{x}'))}" for x in AXES)
-    text = f"SMC, final |e|: {parts} rad"
+    text = f"SMC, final |e|: {_final_errors(s)} rad"
     roll_yaw = max(s.get("final_abs_e_eps", math.nan), s.get("final_abs_e_psi", math.nan))
     if roll_yaw >= TOL:
         return Verdict(HOLDS, text)
