@@ -124,13 +124,16 @@ def test_the_fallback_sends_only_extended_plant_runs_to_the_scalar_kernel(monkey
 
     calls = []
     for module in (kernels, lanes):
-        real = module.batch_serial
+        real = module.batch_for
 
-        def spy(kind, tables, *args, _real=real, _name=module.__name__):
-            calls.append((_name.rsplit(".", 1)[1], tables.plants.shape[0]))
-            return _real(kind, tables, *args)
+        def spy(kind, extended, parallel, _real=real, _name=module.__name__):
+            def run(tables, *args):
+                calls.append((_name.rsplit(".", 1)[1], tables.plants.shape[0]))
+                return _real(kind, extended, parallel)(tables, *args)
 
-        monkeypatch.setattr(module, "batch_serial", spy)
+            return run
+
+        monkeypatch.setattr(module, "batch_for", spy)
     s, lab = PRESETS["nominal"], PRESETS["realistic"]
     ext = [lab.extensions if i in (1, 4) else s.extensions for i in range(6)]
     _batch(s, s.controller, "lanes", factors=FACTORS, extensions=ext, duration=0.5)

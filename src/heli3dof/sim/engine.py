@@ -388,8 +388,9 @@ def simulate_batch(
         jumps=jumps, torques=torques, offsets=offsets, sensors=sens, noise=noise,
     )  # fmt: skip
     module = lanes if method == "lanes" else kernels
-    status, samples, metrics = (module.batch if parallel else module.batch_serial)(
-        kind, tables, Timing(dt, substeps, limits.vector(dt)), n_sig, series,
+    extended = any(e.active for e in extensions)
+    status, samples, metrics = module.batch_for(kind, extended, parallel)(
+        tables, Timing(dt, substeps, limits.vector(dt)), n_sig, series,
         4 * numba.get_num_threads(),
     )  # fmt: skip
     kept = series if keep_series else (None, None, None, None)

@@ -7,11 +7,12 @@ rates); the state, input, controller signals and what the controller saw are rec
 the plant is integrated over one sample with u and the external torques held — Eq. 1 by the
 paper's RK4, or the extended model of ``model.extensions`` when any extension is on.
 
-``loop`` runs one closed loop of a built-in controller; ``python_loop`` the same for a
-controller written in plain Python (same pieces); ``batch`` / ``batch_serial`` map ``loop``
-over runs. The arguments come in named bundles (``PlantArgs``, ``Control``, ``Disturbance``,
-``Sensing``, ``Timing``, ``Record``, ``BatchTables``) so tables of the same shape cannot be
-swapped silently. With ``NUMBA_DISABLE_JIT=1`` everything runs as plain Python, bit-identical.
+``loop_for(kind, extended)`` is the loop of one built-in controller kind; ``python_loop``
+the same for a controller written in plain Python (same pieces); ``batch_for(kind, extended,
+parallel)`` maps that loop over the runs of a batch. The arguments come in named bundles
+(``PlantArgs``, ``Control``, ``Disturbance``, ``Sensing``, ``Timing``, ``Record``,
+``BatchTables``) so tables of the same shape cannot be swapped silently. With
+``NUMBA_DISABLE_JIT=1`` everything runs as plain Python, bit-identical.
 """
 
 from __future__ import annotations
@@ -25,7 +26,7 @@ import numpy as np
 from ..controllers.adaptive import adaptive_step
 from ..controllers.adaptive_lab import adaptive_lab_step
 from ..controllers.base import check_step
-from ..controllers.dispatch import ADAPTIVE, ADAPTIVE_LAB, PID, SMC, check_kind, controller_step
+from ..controllers.dispatch import ADAPTIVE, ADAPTIVE_LAB, PID, SMC, check_kind
 from ..controllers.lqr import lqr_step
 from ..controllers.pid import pid_step
 from ..controllers.smc import smc_step
@@ -348,9 +349,7 @@ def _make_loop(kind: int, extended: bool):
             if status == COMPLETED:
                 sense(y, k, sensing.sensors, sensing.noise, est, line, timing.dt)
                 r, sig = ref[k], record.signals[k]
-                if kind == _ANY_KIND:
-                    u1, u2 = controller_step(control.kind, cp, cs, y, r, sig)
-                elif kind == ADAPTIVE:
+                if kind == ADAPTIVE:
                     u1, u2 = adaptive_step(cp, cs, y, r, sig)
                 elif kind == PID:
                     u1, u2 = pid_step(cp, cs, y, r, sig)
@@ -388,12 +387,6 @@ def loop_for(kind: int, extended: bool):
 _loop_of = functools.cache(_make_loop)
 
 
-#: ``kind`` of the loop that dispatches on ``control.kind`` at run time (every kind compiled).
-_ANY_KIND = -1
-#: The loop of any kind, for the scalar batch (``_run_runs``): one compile serves every kind.
-loop = _make_loop(_ANY_KIND, True)
-
-
 def python_loop(controller, plant, x0, ref, disturbance, sensing, timing, record):
     """``loop`` for any controller following the plain-Python protocol (same pieces)."""
     n = ref.shape[0]
@@ -414,54 +407,72 @@ def python_loop(controller, plant, x0, ref, disturbance, sensing, timing, record
 
 
 @njit(cache=True)
-def _run_runs(first, step, kind, tables, timing, n_sig, series, status, samples, metrics):
-    """Runs i = first, first + step, … < N of a batch into status, samples and metrics (N, ·),
-    with one set of scratch series for all of them (``series``: the batch's kept series,
-    or empty)."""
-    N, n = tables.plants.shape[0], tables.references.shape[1]
-    keep = series.x.shape[0] == N
-    scratch = Record(np.zeros((n, 6)), np.zeros((n, 2)), np.zeros((n, n_sig)),
-                     np.zeros((n, AUX_SIZE)))  # fmt: skip
-    for i in range(first, N, step):
-        record = scratch
-        if keep:
-            record = Record(series.x[i], series.u[i], series.signals[i], series.aux[i])
-        ref = tables.references[i % tables.references.shape[0]]
-        d = i % tables.jumps.shape[0]
-        plant = PlantArgs(tables.plants[i], tables.extensions[i % tables.extensions.shape[0]])
-        control = Control(kind, tables.control_params[i], tables.control_state[i].copy())
-        disturbance = Disturbance(tables.jumps[d], tables.torques[d], tables.offsets[d])
-        sensing = Sensing(tables.sensors[i % tables.sensors.shape[0]],
-                          tables.noise[i % tables.noise.shape[0]])  # fmt: skip
-        status[i], samples[i] = loop(plant, control, tables.x0[i], ref, disturbance, sensing,
-                                     timing, record)  # fmt: skip
-        tracking_metrics(timing.dt, record.x, record.u, record.signals, record.aux[:, _CLIPPED],
-                         ref, samples[i], metrics[i])  # fmt: skip
-
-
-@njit(cache=True)
 def _batch_results(N):
     """Status (NOT_RUN until a run ends), samples and metrics (NaN) of N runs."""
     return np.full(N, NOT_RUN), np.zeros(N, np.int64), np.full((N, N_METRICS), np.nan)
 
 
-@njit(cache=True, parallel=True)
-def batch(kind, tables, timing, n_sig, series, chunks):
-    """Runs i = 0..N-1 of ``tables`` dealt to ``chunks`` parallel chunks (``_run_runs``, each
-    with its own scratch series); returns (status (N,), samples (N,), metrics (N, M)).
-    ``series`` holds (N, n, ·) arrays to keep the series, or (0, 0, 0) ones to drop them."""
-    status, samples, metrics = _batch_results(tables.plants.shape[0])
-    chunks = min(tables.plants.shape[0], chunks)
-    for c in prange(chunks):
-        _run_runs(c, chunks, kind, tables, timing, n_sig, series, status, samples, metrics)
-    return status, samples, metrics
+def _make_batch(kind: int, extended: bool):
+    """``batch`` and ``batch_serial`` of controller kind ``kind`` on the loop
+    ``loop_for(kind, extended)`` (the single runs' own compiled loop; the extended one also
+    runs ideal plants, bit for bit)."""
+    loop = _loop_of(kind, extended)
+
+    @njit(cache=True)
+    def run_runs(first, step, tables, timing, n_sig, series, status, samples, metrics):
+        """Runs i = first, first + step, … < N of a batch into status, samples and metrics
+        (N, ·), with one set of scratch series for all of them (``series``: the batch's kept
+        series, or empty)."""
+        N, n = tables.plants.shape[0], tables.references.shape[1]
+        keep = series.x.shape[0] == N
+        scratch = Record(np.zeros((n, 6)), np.zeros((n, 2)), np.zeros((n, n_sig)),
+                         np.zeros((n, AUX_SIZE)))  # fmt: skip
+        for i in range(first, N, step):
+            record = scratch
+            if keep:
+                record = Record(series.x[i], series.u[i], series.signals[i], series.aux[i])
+            ref = tables.references[i % tables.references.shape[0]]
+            d = i % tables.jumps.shape[0]
+            ext = tables.extensions[i % tables.extensions.shape[0]]
+            plant = PlantArgs(tables.plants[i], ext)
+            control = Control(kind, tables.control_params[i], tables.control_state[i].copy())
+            disturbance = Disturbance(tables.jumps[d], tables.torques[d], tables.offsets[d])
+            sensing = Sensing(tables.sensors[i % tables.sensors.shape[0]],
+                              tables.noise[i % tables.noise.shape[0]])  # fmt: skip
+            status[i], samples[i] = loop(plant, control, tables.x0[i], ref, disturbance,
+                                         sensing, timing, record)  # fmt: skip
+            tracking_metrics(timing.dt, record.x, record.u, record.signals,
+                             record.aux[:, _CLIPPED], ref, samples[i], metrics[i])  # fmt: skip
+
+    @njit(cache=True, parallel=True)
+    def batch(tables, timing, n_sig, series, chunks):
+        """Runs i = 0..N-1 of ``tables`` dealt to ``chunks`` parallel chunks (each with its
+        own scratch series); returns (status (N,), samples (N,), metrics (N, M)). ``series``
+        holds (N, n, ·) arrays to keep the series, or (0, 0, 0) ones to drop them."""
+        status, samples, metrics = _batch_results(tables.plants.shape[0])
+        chunks = min(tables.plants.shape[0], chunks)
+        for c in prange(chunks):
+            run_runs(c, chunks, tables, timing, n_sig, series, status, samples, metrics)
+        return status, samples, metrics
+
+    @njit(cache=True)
+    def batch_serial(tables, timing, n_sig, series, chunks):
+        """``batch`` on one thread: the same results."""
+        status, samples, metrics = _batch_results(tables.plants.shape[0])
+        run_runs(0, 1, tables, timing, n_sig, series, status, samples, metrics)
+        return status, samples, metrics
+
+    return batch, batch_serial
 
 
-@njit(cache=True)
-def batch_serial(kind, tables, timing, n_sig, series, chunks):
-    """``batch`` on one thread: the same results, and a cold compile that reuses the
-    single-run ``loop``. (A separate function, not ``njit(batch.py_func)``: two dispatchers
-    of one Python function share numba's cache index, so one would load the other's code.)"""
-    status, samples, metrics = _batch_results(tables.plants.shape[0])
-    _run_runs(0, 1, kind, tables, timing, n_sig, series, status, samples, metrics)
-    return status, samples, metrics
+_batch_of = functools.cache(_make_batch)
+
+
+def batch_for(kind: int, extended: bool, parallel: bool):
+    """The compiled batch of controller kind ``kind``: ``batch_for(kind, extended,
+    parallel)(tables, timing, n_sig, series, chunks)`` runs every run of ``tables``
+    (``BatchTables``) — on numba's threads in ``chunks`` chunks if ``parallel`` — and returns
+    (status (N,), samples (N,), metrics (N, M)); ``series`` holds (N, n, ·) arrays to keep
+    the series, or (0, 0, 0) ones to drop them. ``extended``: whether any run's extensions
+    are active (else the ideal plant's loop). Compiled on first use per (kind, extended)."""
+    return _batch_of(check_kind(kind), bool(extended))[0 if parallel else 1]

@@ -22,7 +22,7 @@ What is laned: the ideal plant (``PlantExtensions`` off: no rotor lag, friction,
 motor limits) with any sensors (encoders, noise, delay, rate estimators — per lane, once per
 sample) and every built-in controller kind (the adaptive one vectorised, the others stepped
 lane by lane). A run of the extended plant is not laned: ``engine.simulate_batch`` sends it
-to the scalar kernel (``kernels.batch``) and merges the results in run order.
+to the scalar kernel (``kernels.batch_for``) and merges the results in run order.
 
 Agreement: bit for bit. The scalar loop takes its sin, cos and atan from the same ``vmath``
 functions (``rk4_step``, ``autopilot.thrust_and_pitch``, ``adaptive_step``); the vectorised
@@ -30,13 +30,14 @@ loops repeat the scalar operations in the same order, branches as selects (numba
 contract them into FMAs without ``fastmath``, which is not used); the metrics are the same
 additions in the same order as ``tracking_metrics`` makes from the recorded series
 (accumulated sample by sample, so the series are written only when kept). So every run of a
-lane batch equals the same run of ``kernels.batch`` and of ``engine.simulate``
+lane batch equals the same run of ``kernels.batch_for`` and of ``engine.simulate``
 (``tests/test_lanes.py``). With ``NUMBA_DISABLE_JIT=1`` the kernel runs as plain Python,
 bit-identical to its compiled form.
 """
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -379,7 +380,7 @@ def _run_blocks(chunk, chunks, kind, tables, timing, n_sig, series, status, samp
 
 @njit(cache=True, parallel=True)
 def batch(kind, tables, timing, n_sig, series, chunks):
-    """``kernels.batch`` on lanes: blocks of LANES runs dealt to ``chunks`` parallel chunks;
+    """The scalar batch on lanes: blocks of LANES runs dealt to ``chunks`` parallel chunks;
     returns (status (N,), samples (N,), metrics (N, M))."""
     status, samples, metrics = _batch_results(tables.plants.shape[0])
     blocks = (tables.plants.shape[0] + LANES - 1) // LANES
@@ -395,3 +396,11 @@ def batch_serial(kind, tables, timing, n_sig, series, chunks):
     status, samples, metrics = _batch_results(tables.plants.shape[0])
     _run_blocks(0, 1, kind, tables, timing, n_sig, series, status, samples, metrics)
     return status, samples, metrics
+
+
+def batch_for(kind: int, extended: bool, parallel: bool):
+    """``kernels.batch_for`` on lanes: the compiled lane batch of controller kind ``kind``
+    (``extended`` must be false: extended-plant runs are not laned)."""
+    if extended:
+        raise ValueError("the lane batch runs the ideal plant only")
+    return functools.partial(batch if parallel else batch_serial, kind)
