@@ -120,3 +120,10 @@ def test_compile_notice_on_a_cold_run_only(tmp_path):
         assert proc.returncode == 0, proc.stderr
         assert (notice in proc.stderr) is cold, proc.stderr
         assert proc.stderr.count(notice) <= 1
+
+
+def test_python_dash_m_runs_the_command_line():
+    out = subprocess.run([sys.executable, "-m", "heli3dof", "list"], capture_output=True,
+                         text=True, check=False)  # fmt: skip
+    assert out.returncode == 0, out.stderr
+    assert "nominal" in out.stdout
