@@ -203,6 +203,31 @@ def test_compiled_loop_is_served_from_the_disk_cache(nominal_3s):
     assert int(done.stdout.split()[-1]) >= 1
 
 
+@pytest.mark.slow
+def test_batch_kernels_are_served_from_the_disk_cache():
+    # The batch kernels are closures specialised on the controller kind; a dispatcher among a
+    # closure's variables pickles with a random id, which changes numba's cache key in every
+    # process: each process compiled the batch again. The second process must only load it.
+    script = textwrap.dedent(
+        """
+        from heli3dof.scenario import PRESETS
+        from heli3dof.sim import engine, kernels
+        s = PRESETS["nominal"]
+        engine.simulate_batch([s.plant] * 2, s.controller, s.reference, duration=0.05,
+                              method="scalar", parallel=False)
+        b = kernels.batch_for(s.controller.kind, False, False)
+        print(sum(b.stats.cache_hits.values()), sum(b.stats.cache_misses.values()))
+        """
+    )
+    for _ in range(2):
+        done = subprocess.run(
+            [sys.executable, "-c", script], capture_output=True, text=True, check=True,
+            timeout=300,
+        )  # fmt: skip
+    hits, misses = map(int, done.stdout.split()[-2:])
+    assert (hits, misses) == (1, 0)
+
+
 # ---------------------------------------------------------------- plain-Python controllers
 
 

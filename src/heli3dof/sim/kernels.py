@@ -22,6 +22,9 @@ import math
 from typing import NamedTuple
 
 import numpy as np
+from numba.core import types
+from numba.core.errors import TypingError
+from numba.extending import overload
 
 from ..controllers.adaptive import adaptive_step
 from ..controllers.adaptive_lab import adaptive_lab_step
@@ -412,37 +415,59 @@ def _batch_results(N):
     return np.full(N, NOT_RUN), np.zeros(N, np.int64), np.full((N, N_METRICS), np.nan)
 
 
-def _make_batch(kind: int, extended: bool):
-    """``batch`` and ``batch_serial`` of controller kind ``kind`` on the loop
-    ``loop_for(kind, extended)`` (the single runs' own compiled loop; the extended one also
-    runs ideal plants, bit for bit)."""
-    loop = _loop_of(kind, extended)
+def kind_loop(kind, extended, plant, control, x0, ref, disturbance, sensing, timing, record):
+    """``loop_for(kind, extended)(plant, …)`` inside compiled code, for a ``kind`` and
+    ``extended`` known when it compiles (a closure's constants): a compiled caller then holds
+    no dispatcher among its closure variables, which would change numba's cache key in every
+    process (a dispatcher pickles with a random id) and defeat the disk cache."""
+    return loop_for(kind, extended)(plant, control, x0, ref, disturbance, sensing, timing,
+                                    record)  # fmt: skip
 
-    @njit(cache=True)
-    def run_runs(first, step, tables, timing, n_sig, series, status, samples, metrics):
-        """Runs i = first, first + step, … < N of a batch into status, samples and metrics
-        (N, ·), with one set of scratch series for all of them (``series``: the batch's kept
-        series, or empty)."""
-        N, n = tables.plants.shape[0], tables.references.shape[1]
-        keep = series.x.shape[0] == N
-        scratch = Record(np.zeros((n, 6)), np.zeros((n, 2)), np.zeros((n, n_sig)),
-                         np.zeros((n, AUX_SIZE)))  # fmt: skip
-        for i in range(first, N, step):
-            record = scratch
-            if keep:
-                record = Record(series.x[i], series.u[i], series.signals[i], series.aux[i])
-            ref = tables.references[i % tables.references.shape[0]]
-            d = i % tables.jumps.shape[0]
-            ext = tables.extensions[i % tables.extensions.shape[0]]
-            plant = PlantArgs(tables.plants[i], ext)
-            control = Control(kind, tables.control_params[i], tables.control_state[i].copy())
-            disturbance = Disturbance(tables.jumps[d], tables.torques[d], tables.offsets[d])
-            sensing = Sensing(tables.sensors[i % tables.sensors.shape[0]],
-                              tables.noise[i % tables.noise.shape[0]])  # fmt: skip
-            status[i], samples[i] = loop(plant, control, tables.x0[i], ref, disturbance,
-                                         sensing, timing, record)  # fmt: skip
-            tracking_metrics(timing.dt, record.x, record.u, record.signals,
-                             record.aux[:, _CLIPPED], ref, samples[i], metrics[i])  # fmt: skip
+
+@overload(kind_loop)
+def _kind_loop(kind, extended, plant, control, x0, ref, disturbance, sensing, timing, record):
+    if not isinstance(kind, types.IntegerLiteral) or not isinstance(extended, types.BooleanLiteral):
+        raise TypingError("kind_loop needs a constant kind and extended flag")
+    loop = _loop_of(kind.literal_value, extended.literal_value)
+
+    def impl(kind, extended, plant, control, x0, ref, disturbance, sensing, timing, record):
+        return loop(plant, control, x0, ref, disturbance, sensing, timing, record)
+
+    return impl
+
+
+@njit(cache=True)
+def _run_runs(kind, extended, first, step, tables, timing, n_sig, series, status, samples,
+              metrics):  # fmt: skip
+    """Runs i = first, first + step, … < N of a batch into status, samples and metrics (N, ·)
+    on ``kind_loop(kind, extended, …)`` (constants of the caller), with one set of scratch
+    series for all of them (``series``: the batch's kept series, or empty)."""
+    N, n = tables.plants.shape[0], tables.references.shape[1]
+    keep = series.x.shape[0] == N
+    scratch = Record(np.zeros((n, 6)), np.zeros((n, 2)), np.zeros((n, n_sig)),
+                     np.zeros((n, AUX_SIZE)))  # fmt: skip
+    for i in range(first, N, step):
+        record = scratch
+        if keep:
+            record = Record(series.x[i], series.u[i], series.signals[i], series.aux[i])
+        ref = tables.references[i % tables.references.shape[0]]
+        d = i % tables.jumps.shape[0]
+        plant = PlantArgs(tables.plants[i], tables.extensions[i % tables.extensions.shape[0]])
+        control = Control(np.int64(kind), tables.control_params[i], tables.control_state[i].copy())
+        disturbance = Disturbance(tables.jumps[d], tables.torques[d], tables.offsets[d])
+        sensing = Sensing(tables.sensors[i % tables.sensors.shape[0]],
+                          tables.noise[i % tables.noise.shape[0]])  # fmt: skip
+        status[i], samples[i] = kind_loop(kind, extended, plant, control, tables.x0[i], ref,
+                                          disturbance, sensing, timing, record)  # fmt: skip
+        tracking_metrics(timing.dt, record.x, record.u, record.signals, record.aux[:, _CLIPPED],
+                         ref, samples[i], metrics[i])  # fmt: skip
+
+
+def _make_batch(kind: int, extended: bool):
+    """``batch`` and ``batch_serial`` of controller kind ``kind`` on the loop of
+    ``loop_for(kind, extended)`` (the extended one also runs ideal plants, bit for bit). Their
+    closure holds only the two constants and calls only globals, so numba's disk cache
+    serves them in every process."""
 
     @njit(cache=True, parallel=True)
     def batch(tables, timing, n_sig, series, chunks):
@@ -452,14 +477,16 @@ def _make_batch(kind: int, extended: bool):
         status, samples, metrics = _batch_results(tables.plants.shape[0])
         chunks = min(tables.plants.shape[0], chunks)
         for c in prange(chunks):
-            run_runs(c, chunks, tables, timing, n_sig, series, status, samples, metrics)
+            _run_runs(kind, extended, c, chunks, tables, timing, n_sig, series, status,
+                      samples, metrics)  # fmt: skip
         return status, samples, metrics
 
     @njit(cache=True)
     def batch_serial(tables, timing, n_sig, series, chunks):
         """``batch`` on one thread: the same results."""
         status, samples, metrics = _batch_results(tables.plants.shape[0])
-        run_runs(0, 1, tables, timing, n_sig, series, status, samples, metrics)
+        _run_runs(kind, extended, 0, 1, tables, timing, n_sig, series, status, samples,
+                  metrics)  # fmt: skip
         return status, samples, metrics
 
     return batch, batch_serial
