@@ -211,12 +211,13 @@ def test_batch_kernels_are_served_from_the_disk_cache():
     script = textwrap.dedent(
         """
         from heli3dof.scenario import PRESETS
-        from heli3dof.sim import engine, kernels
+        from heli3dof.sim import engine, kernels, lanes
         s = PRESETS["nominal"]
-        engine.simulate_batch([s.plant] * 2, s.controller, s.reference, duration=0.05,
-                              method="scalar", parallel=False)
-        b = kernels.batch_for(s.controller.kind, False, False)
-        print(sum(b.stats.cache_hits.values()), sum(b.stats.cache_misses.values()))
+        for method, module in (("scalar", kernels), ("lanes", lanes)):
+            engine.simulate_batch([s.plant] * 2, s.controller, s.reference, duration=0.05,
+                                  method=method, parallel=False)
+            b = module.batch_for(s.controller.kind, False, False)
+            print(sum(b.stats.cache_hits.values()), sum(b.stats.cache_misses.values()))
         """
     )
     for _ in range(2):
@@ -224,8 +225,7 @@ def test_batch_kernels_are_served_from_the_disk_cache():
             [sys.executable, "-c", script], capture_output=True, text=True, check=True,
             timeout=300,
         )  # fmt: skip
-    hits, misses = map(int, done.stdout.split()[-2:])
-    assert (hits, misses) == (1, 0)
+    assert [int(v) for v in done.stdout.split()] == [1, 0, 1, 0]  # scalar, lanes: hit, miss
 
 
 # ---------------------------------------------------------------- plain-Python controllers

@@ -1,4 +1,8 @@
-"""Compiled dispatch from a controller kind (``kinds.Kind``) to its step function."""
+"""Compiled dispatch from a controller kind (``kinds.Kind``) to its step function:
+``controller_step`` at run time, ``kind_step`` for a kind known when the caller compiles."""
+
+from numba.core import types
+from numba.extending import overload
 
 from ..jit import njit
 from .adaptive import adaptive_step
@@ -24,6 +28,34 @@ def controller_step(kind, params, state, y, r, signals):
     if kind == ADAPTIVE_LAB:
         return adaptive_lab_step(params, state, y, r, signals)
     return lqr_step(params, state, y, r, signals)
+
+
+#: The step function of each kind.
+STEPS = {ADAPTIVE: adaptive_step, PID: pid_step, SMC: smc_step, LQR: lqr_step,
+         ADAPTIVE_LAB: adaptive_lab_step}  # fmt: skip
+
+
+def kind_step(kind, params, state, y, r, signals):
+    """``controller_step`` in compiled code; when ``kind`` is a constant of the caller (a
+    closure's constant, or a literal argument passed down from one), the call compiles to
+    that kind's step alone, so a kernel compiles only the controller it runs."""
+    return controller_step(kind, params, state, y, r, signals)
+
+
+@overload(kind_step, prefer_literal=True)
+def _kind_step(kind, params, state, y, r, signals):
+    if isinstance(kind, types.IntegerLiteral):
+        step = STEPS[kind.literal_value]
+
+        def constant(kind, params, state, y, r, signals):
+            return step(params, state, y, r, signals)
+
+        return constant
+
+    def dispatch(kind, params, state, y, r, signals):
+        return controller_step(kind, params, state, y, r, signals)
+
+    return dispatch
 
 
 def check_kind(kind) -> int:

@@ -26,13 +26,8 @@ from numba.core import types
 from numba.core.errors import TypingError
 from numba.extending import overload
 
-from ..controllers.adaptive import adaptive_step
-from ..controllers.adaptive_lab import adaptive_lab_step
 from ..controllers.base import check_step
-from ..controllers.dispatch import ADAPTIVE, ADAPTIVE_LAB, PID, SMC, check_kind
-from ..controllers.lqr import lqr_step
-from ..controllers.pid import pid_step
-from ..controllers.smc import smc_step
+from ..controllers.dispatch import check_kind, kind_step
 from ..jit import njit, prange
 from ..layout import Layout
 from ..model.disturbances import JUMP, WINDOW
@@ -332,9 +327,9 @@ def _start(x0):
 
 def _make_loop(kind: int, extended: bool):
     """``loop`` specialised to one controller kind and plant: ``kind`` and ``extended`` are
-    constants of the closure, so numba prunes the other kinds' branches (and the extended
-    model when ``extended`` is false) and compiles only what the run needs (a cold first run
-    compiles one controller, not all of them). The cache keys the closure on their values."""
+    constants of the closure, so ``kind_step`` compiles that kind's step alone and numba
+    prunes the extended model when ``extended`` is false (a cold first run compiles one
+    controller, not all of them). The cache keys the closure on their values."""
 
     @njit(cache=True)
     def loop(plant, control, x0, ref, disturbance, sensing, timing, record):
@@ -352,16 +347,7 @@ def _make_loop(kind: int, extended: bool):
             if status == COMPLETED:
                 sense(y, k, sensing.sensors, sensing.noise, est, line, timing.dt)
                 r, sig = ref[k], record.signals[k]
-                if kind == ADAPTIVE:
-                    u1, u2 = adaptive_step(cp, cs, y, r, sig)
-                elif kind == PID:
-                    u1, u2 = pid_step(cp, cs, y, r, sig)
-                elif kind == SMC:
-                    u1, u2 = smc_step(cp, cs, y, r, sig)
-                elif kind == ADAPTIVE_LAB:
-                    u1, u2 = adaptive_lab_step(cp, cs, y, r, sig)
-                else:
-                    u1, u2 = lqr_step(cp, cs, y, r, sig)
+                u1, u2 = kind_step(kind, cp, cs, y, r, sig)
                 if extended:
                     status = _end_sample(z, k, n, u1, u2, y, ref[k], disturbance, plant,
                                          timing, tau, work, record)  # fmt: skip
@@ -424,7 +410,7 @@ def kind_loop(kind, extended, plant, control, x0, ref, disturbance, sensing, tim
                                     record)  # fmt: skip
 
 
-@overload(kind_loop)
+@overload(kind_loop, prefer_literal=True)
 def _kind_loop(kind, extended, plant, control, x0, ref, disturbance, sensing, timing, record):
     if not isinstance(kind, types.IntegerLiteral) or not isinstance(extended, types.BooleanLiteral):
         raise TypingError("kind_loop needs a constant kind and extended flag")

@@ -56,7 +56,7 @@ from ..controllers.adaptive import (
     adaptive_step_lanes,
 )
 from ..controllers.autopilot import _PITCH_LIMIT
-from ..controllers.dispatch import ADAPTIVE, controller_step
+from ..controllers.dispatch import ADAPTIVE, check_kind, kind_step
 from ..jit import njit, prange
 from ..model.params import (
     GRAVITY,
@@ -307,7 +307,7 @@ def _block(first, kind, tables, timing, n_sig, series, status, samples, metrics)
                     y[c] = Y[c, j]
                 for c in range(n_state):
                     state[c] = W[(LANE_ST + c) * LANES + j] if laned else ST[c, j]
-                u1, u2 = controller_step(kind, tables.control_params[i], state, y,
+                u1, u2 = kind_step(kind, tables.control_params[i], state, y,
                                          references[refs[j], k], sig[j])  # fmt: skip
                 for c in range(n_state):
                     if laned:
@@ -378,24 +378,34 @@ def _run_blocks(chunk, chunks, kind, tables, timing, n_sig, series, status, samp
         _block(b * LANES, kind, tables, timing, n_sig, series, status, samples, metrics)
 
 
-@njit(cache=True, parallel=True)
-def batch(kind, tables, timing, n_sig, series, chunks):
-    """The scalar batch on lanes: blocks of LANES runs dealt to ``chunks`` parallel chunks;
-    returns (status (N,), samples (N,), metrics (N, M))."""
-    status, samples, metrics = _batch_results(tables.plants.shape[0])
-    blocks = (tables.plants.shape[0] + LANES - 1) // LANES
-    chunks = max(1, min(blocks, chunks))
-    for c in prange(chunks):
-        _run_blocks(c, chunks, kind, tables, timing, n_sig, series, status, samples, metrics)
-    return status, samples, metrics
+def _make_batch(kind: int):
+    """The parallel and serial lane batch of controller kind ``kind`` (a closure constant,
+    passed down as a literal, so only that kind's step compiles; the closure holds no
+    dispatcher, so numba's disk cache serves it in every process)."""
+
+    @njit(cache=True, parallel=True)
+    def batch(tables, timing, n_sig, series, chunks):
+        """Blocks of LANES runs dealt to ``chunks`` parallel chunks; returns (status (N,),
+        samples (N,), metrics (N, M))."""
+        status, samples, metrics = _batch_results(tables.plants.shape[0])
+        blocks = (tables.plants.shape[0] + LANES - 1) // LANES
+        chunks = max(1, min(blocks, chunks))
+        for c in prange(chunks):
+            _run_blocks(c, chunks, kind, tables, timing, n_sig, series, status, samples,
+                        metrics)  # fmt: skip
+        return status, samples, metrics
+
+    @njit(cache=True)
+    def batch_serial(tables, timing, n_sig, series, chunks):
+        """``batch`` on one thread (same results)."""
+        status, samples, metrics = _batch_results(tables.plants.shape[0])
+        _run_blocks(0, 1, kind, tables, timing, n_sig, series, status, samples, metrics)
+        return status, samples, metrics
+
+    return batch, batch_serial
 
 
-@njit(cache=True)
-def batch_serial(kind, tables, timing, n_sig, series, chunks):
-    """``batch`` on one thread (same results)."""
-    status, samples, metrics = _batch_results(tables.plants.shape[0])
-    _run_blocks(0, 1, kind, tables, timing, n_sig, series, status, samples, metrics)
-    return status, samples, metrics
+_batch_of = functools.cache(_make_batch)
 
 
 def batch_for(kind: int, extended: bool, parallel: bool):
@@ -403,4 +413,4 @@ def batch_for(kind: int, extended: bool, parallel: bool):
     (``extended`` must be false: extended-plant runs are not laned)."""
     if extended:
         raise ValueError("the lane batch runs the ideal plant only")
-    return functools.partial(batch if parallel else batch_serial, kind)
+    return _batch_of(check_kind(kind))[0 if parallel else 1]
