@@ -94,6 +94,22 @@ _EST_SIZE = ESTIMATOR.size
 
 
 @njit(cache=True, inline="always")
+def _copy(dst, src):
+    """dst[:] = src for 1-D arrays of one length, element by element: an array assignment
+    compiles numba's shape-mismatch message (≈ 15 s of the lane batch's first compile)."""
+    for i in range(dst.shape[0]):
+        dst[i] = src[i]
+
+
+@njit(cache=True, inline="always")
+def _copy2(dst, src):
+    """``_copy`` for 2-D arrays of one shape."""
+    for i in range(dst.shape[0]):
+        for j in range(dst.shape[1]):
+            dst[i, j] = src[i, j]
+
+
+@njit(cache=True, inline="always")
 def _bad(angle, d):
     """1 if the core sin/cos at ``angle`` or the rotation by ``d`` is outside its range."""
     return 1 if abs(angle) > vmath.SINCOS_MAX or abs(d) > ROTATE_MAX else 0
@@ -147,20 +163,20 @@ def _integrate(X, C, U, TAU, P, h, substeps, backup):
     """``substeps`` RK4 steps of every lane; if an argument left the vectorised core's range,
     the sample is redone from its start lane by lane with ``plant.rk4_step`` (U (2, LANES)
     inputs, TAU (3, LANES) torques, P (LANES, 7) plants; ``backup`` (6, LANES): scratch)."""
-    backup[:] = X
+    _copy2(backup, X)
     bad = 0
     for _ in range(substeps):
         bad += _rk4_lanes(X, C, h)
     if bad == 0:
         return
-    X[:] = backup
+    _copy2(X, backup)
     x, tau = np.empty(6), np.empty(3)
     for j in range(X.shape[1]):
-        x[:] = X[:, j]
-        tau[:] = TAU[:, j]
+        _copy(x, X[:, j])
+        _copy(tau, TAU[:, j])
         for _ in range(substeps):
             rk4_step(x, U[0, j], U[1, j], tau, P[j], h)
-        X[:, j] = x
+        _copy(X[:, j], x)
 
 
 @njit(cache=True, inline="always")
@@ -232,9 +248,9 @@ def _block(first, kind, tables, timing, n_sig, series, status, samples, metrics)
     W = np.zeros(LANE_ROWS * LANES if laned else 0)
     for j in range(LANES):
         i = first + min(j, m - 1)  # masked lanes compute on a copy of the last run
-        X[:, j] = tables.x0[i]
-        ST[:, j] = tables.control_state[i]
-        CP[:, j] = tables.control_params[i]
+        _copy(X[:, j], tables.x0[i])
+        _copy(ST[:, j], tables.control_state[i])
+        _copy(CP[:, j], tables.control_params[i])
         if laned:
             for c in range(n_par):
                 W[(LANE_CP + c) * LANES + j] = CP[c, j]
@@ -246,7 +262,7 @@ def _block(first, kind, tables, timing, n_sig, series, status, samples, metrics)
             sens = tables.sensors[i % tables.sensors.shape[0]]
             delays[j], sensing[j] = int(sens[_DELAY]), sens[_SENSORS_ON] != 0.0
             refs[j], dists[j] = i % tables.references.shape[0], i % tables.jumps.shape[0]
-            P[j] = tables.plants[i]
+            _copy(P[j], tables.plants[i])
     est = np.zeros((m, _EST_SIZE))
     line = np.zeros((m, delays.max() + 1, 6))
     jumps, offsets, torques, references = (

@@ -99,8 +99,8 @@ def monte_carlo(
 def monte_carlo_rows(runs: int = MC_RUNS, seed: int = MC_SEED) -> list[dict]:
     """``monte_carlo`` of MC_CONTROLLERS on the MC_PRESET preset: the summary rows.
 
-    It runs on one thread (``parallel=False``): that batch reuses the single-run loop
-    compiled for the presets, where the threaded one would first compile for ~20 s.
+    It runs on one thread (``parallel=False``): ``reproduce`` draws its figures in worker
+    processes meanwhile, and the serial lane batch compiles faster than the threaded one.
     """
     from ..scenario import PAPER_PRESETS
 
