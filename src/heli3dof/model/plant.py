@@ -59,12 +59,19 @@ def rotate_small(c0, s0, d):
     return c0 * cd - s0 * sd, s0 * cd + c0 * sd
 
 
+@njit(cache=True)
+def _sincos_far(angle):
+    """``vmath.sincos`` as a call: the rare branch of ``_rotate`` (six inlined copies of it
+    made the first compile of ``rk4_step`` several seconds longer)."""
+    return vmath.sincos(angle)
+
+
 @njit(cache=True, inline="always")
 def _rotate(c0, s0, angle0, d):
     """(cos, sin) of angle0 + d: ``rotate_small`` within one RK4 step, where the stage offsets
     d are small, which saves four of every five trigonometric evaluations; ``vmath`` beyond."""
     if abs(d) > ROTATE_MAX:
-        s, c = vmath.sincos(angle0 + d)
+        s, c = _sincos_far(angle0 + d)
         return c, s
     return rotate_small(c0, s0, d)
 
