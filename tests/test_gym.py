@@ -14,6 +14,7 @@ from heli3dof.controllers.dispatch import controller_step  # noqa: E402
 from heli3dof.errors import ConfigError  # noqa: E402
 from heli3dof.gym import TrackingEnv, TrackingVectorEnv  # noqa: E402
 from heli3dof.scenario import preset  # noqa: E402
+from heli3dof.sim.stepper import SteppablePlant  # noqa: E402
 
 ENV_ID = heli3dof.gym.ENV_ID
 MODES = ("forces", "virtual", "residual")
@@ -156,10 +157,19 @@ def test_randomize_draws_the_sweep_distributions_from_np_random():
     assert env.episode == first
 
 
+#: The ideal plant (laned in the vector step) and, with rotor lags of 0 or 1 s drawn, a mix
+#: of ideal and extended plants in one vector env.
+NOMINAL_SHORT = dataclasses.replace(preset("nominal"), duration=1.0)
+MIXED = {**RANDOMIZE, "extensions.rotor_lag": {"integers": [0, 1]}}
+
+
 @pytest.mark.parametrize("parallel", [False, True])
-def test_the_vector_env_equals_n_single_envs(parallel):
-    kwargs = dict(scenario=SHORT, randomize=RANDOMIZE, action_mode="virtual")
-    N, steps = 4, 230  # two autoresets (episodes of 100 steps, or fewer when lost)
+@pytest.mark.parametrize(("scenario", "randomize", "N"),
+                         [(SHORT, RANDOMIZE, 4), (NOMINAL_SHORT, MIXED, 19)])  # fmt: skip
+def test_the_vector_env_equals_n_single_envs(parallel, scenario, randomize, N):
+    """19 environments: a block of 16 lanes and one of 3 (``kernel.step``)."""
+    kwargs = dict(scenario=scenario, randomize=randomize, action_mode="virtual")
+    steps = 230  # two autoresets (episodes of 100 steps, or fewer when lost)
     vec = TrackingVectorEnv(N, parallel=parallel, **kwargs)
     sync = gym.vector.SyncVectorEnv([lambda: TrackingEnv(**kwargs) for _ in range(N)])
     rng = np.random.default_rng(0)
@@ -177,6 +187,35 @@ def test_the_vector_env_equals_n_single_envs(parallel):
     for x, y in zip(got, want, strict=True):
         np.testing.assert_array_equal(x, y)
     assert vec.metadata["autoreset_mode"] == gym.vector.AutoresetMode.NEXT_STEP
+    if randomize is MIXED:
+        lags = [e.extensions.rotor_lag for e in vec.episodes]
+        assert 0.0 in lags and 1.0 in lags
+
+
+def test_the_laned_plants_equal_the_scalar_stepper_bit_for_bit():
+    """The vector env's plants on the ideal plant (blocks of SIMD lanes) against
+    ``SteppablePlant`` (``stepper.advance``, ``plant.rk4_step``) fed the same forces."""
+    N, scenario = 19, dataclasses.replace(preset("nominal"), x0=(-0.3, 0.0, 0.1, 0, 0, 0))
+    vec = TrackingVectorEnv(N, scenario=scenario, action_mode="forces",
+                            normalize_actions=False)  # fmt: skip
+    obs, _ = vec.reset(seed=0)
+    plants = [SteppablePlant(scenario) for _ in range(N)]
+    for p in plants:
+        p.reset()
+    rng = np.random.default_rng(1)
+    hover = 0.5 * scenario.plant.hover_thrust
+    live, steps = np.ones(N, np.bool_), 0
+    while live.any():
+        forces = hover * rng.uniform(0.6, 1.5, (N, 2))
+        obs, _, te, tr, _ = vec.step(forces)
+        steps += 1
+        for i in np.flatnonzero(live):
+            y = plants[i].step(forces[i, 0] + forces[i, 1], forces[i, 0] - forces[i, 1])
+            np.testing.assert_array_equal(vec._core.plants.z[i, :6], plants[i].x)
+            np.testing.assert_array_equal(vec._core.plants.y[i], y)
+            assert plants[i].done == (te[i] or tr[i])
+            live[i] = not plants[i].done
+    assert steps > 20
 
 
 def test_make_vec_uses_the_compiled_vector_env_and_reset_mask():

@@ -31,7 +31,7 @@ from ..controllers.autopilot import limit_u2, realise
 from ..controllers.dispatch import controller_step
 from ..jit import njit
 from ..sim.status import COMPLETED
-from ..sim.stepper import advance, begin
+from ..sim.stepper import advance, begin, hold, integrate, laned, lanes_for, measure
 
 ACTION_MODES = ("forces", "virtual", "residual")
 FORCES, VIRTUAL, RESIDUAL = range(3)
@@ -155,13 +155,20 @@ def _reset_one(i, e):
 
 
 @njit(cache=True, inline="always")
-def _step_one(i, e):
-    a, plants, out, timing = e.agent, e.plants, e.out, e.timing
+def _act(i, e):
+    """Environment i's action clipped into ``agent.last[i]``; its (u1, u2, θ*, c1, c2, c3)."""
+    a = e.agent
     refs = e.tables.references[i % e.tables.references.shape[0]]
     for j in range(a.last.shape[1]):
         a.last[i, j] = _clip(e.actions[i, j], a.low[j], a.high[j])
-    u1, u2, theta_star, c1, c2, c3 = _inputs(i, a, plants.y[i], refs[plants.k[i]])
-    status = advance(i, u1, u2, theta_star, e.tables, plants, timing)
+    return _inputs(i, a, e.plants.y[i], refs[e.plants.k[i]])
+
+
+@njit(cache=True, inline="always")
+def _settle(i, e, status, theta_star, c1, c2, c3):
+    """Reward, flags and observation of environment i after its plant's step (``status``)."""
+    a, plants, out, timing = e.agent, e.plants, e.out, e.timing
+    refs = e.tables.references[i % e.tables.references.shape[0]]
     k, n = plants.k[i], refs.shape[0]
     z, r, w = plants.z[i], refs[k], e.reward.weights
     e_eps, e_psi = z[0] - r[0], z[1] - r[1]
@@ -183,14 +190,42 @@ def _step_one(i, e):
 
 @njit(cache=True, nogil=True)
 def step(e):
-    """Every environment of ``e`` (module docstring), without the GIL: ``core`` runs one call
-    per thread on chunks of environments whose arrays are views of their own (numba counts
-    the references to an array's memory atomically; threads slicing one shared array per
-    environment and sample fight over that counter, which made a prange version slower than
-    one thread; numba's prange also takes no nested tuples of arrays)."""
-    for i in range(e.actions.shape[0]):
-        what = e.what[i]
-        if what == STEP:
-            _step_one(i, e)
-        elif what == RESET:
-            _reset_one(i, e)
+    """Every environment of ``e`` (module docstring), without the GIL, in blocks of
+    ``lanes.LANES``: each environment of a block gets its inputs; those on the ideal plant
+    (``stepper.laned``) are held (``stepper.hold``), integrate together in SIMD lanes
+    (``stepper.integrate``) and are measured (``stepper.measure``); the others (the extended
+    plant: rotor lag, friction, stops, motor limits) step alone through ``stepper.advance``,
+    as before lanes. Both give the same bits. Then each is rewarded and observed. ``core``
+    runs one call per thread on chunks of environments whose arrays are views of their own
+    (numba counts the references to an array's memory atomically; threads slicing one shared
+    array per environment and sample fight over that counter, which made a prange version
+    slower than one thread; numba's prange also takes no nested tuples of arrays)."""
+    N = e.actions.shape[0]
+    lanes = lanes_for(N)
+    L = lanes.on.shape[0]
+    held = np.zeros((L, 4))  # θ*, c1, c2, c3 of each lane, from its action to its reward
+    codes, todo = np.zeros(L, np.int64), np.zeros(L, np.bool_)
+    for first in range(0, N, L):
+        m = min(L, N - first)
+        lanes.on[:] = False
+        for j in range(m):
+            i = first + j
+            todo[j] = e.what[i] == STEP
+            if e.what[i] == RESET:
+                _reset_one(i, e)
+            if not todo[j]:
+                continue
+            u1, u2, theta_star, c1, c2, c3 = _act(i, e)
+            if laned(i, e.tables, e.plants):
+                codes[j] = hold(i, j, u1, u2, theta_star, e.tables, e.plants, e.timing, lanes)
+            else:
+                codes[j] = advance(i, u1, u2, theta_star, e.tables, e.plants, e.timing)
+            held[j, 0], held[j, 1], held[j, 2], held[j, 3] = theta_star, c1, c2, c3
+        if lanes.on.any():
+            integrate(lanes, e.timing)
+        for j in range(m):
+            if todo[j]:
+                i = first + j
+                if lanes.on[j]:
+                    codes[j] = measure(i, j, e.tables, e.plants, e.timing, lanes)
+                _settle(i, e, codes[j], held[j, 0], held[j, 1], held[j, 2], held[j, 3])

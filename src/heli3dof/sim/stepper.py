@@ -15,6 +15,12 @@ Both return a ``status`` code (``COMPLETED``: go on). They call the very compile
 ``kernels.loop``, so a caller that hands ``advance`` a built-in controller's (u1, u2) and θ*
 reproduces that closed loop bit for bit.
 
+For plants of the ideal plant (every extension off), ``advance`` also comes in three parts
+so that a block of plants integrates together in SIMD lanes (``sim.lanes._integrate``, bit for
+bit ``plant.rk4_step``): ``hold`` (the output and tracking-error rules, the record, the held
+terms of lane j), one ``integrate`` of the block's ``Lanes``, then ``measure`` (sample k + 1
+reached and measured). ``hold``, ``integrate``, ``measure`` equal ``advance`` bit for bit.
+
 Many plants are stepped side by side: ``Plants`` holds their changing state as (N, ·)
 arrays and ``Tables`` their inputs, a table of R rows serving plant i from row i % R (one
 row: shared). The record ``_end_sample`` writes into is a view with a zero stride along the
@@ -32,9 +38,20 @@ from numpy.lib.stride_tricks import as_strided
 
 from ..errors import ConfigError
 from ..jit import njit
+from ..model.extensions import VECTOR as EXTENSIONS
+from ..model.params import (
+    GRAVITY,
+    INV_J_EPS,
+    INV_J_PSI,
+    INV_J_THETA,
+    PITCH_GAIN,
+    ROLL_GAIN,
+    YAW_GAIN,
+)
 from ..model.sensors import ESTIMATOR, sense, sensor_buffers
 from . import checks
 from .kernels import (
+    _ROTORS,
     AUX_SIZE,
     Disturbance,
     PlantArgs,
@@ -42,13 +59,17 @@ from .kernels import (
     Timing,
     _begin_sample,
     _end_sample,
+    _record_sample,
     _start,
+    _torques,
 )
+from .lanes import LANES, _integrate
 from .status import COMPLETED, Status
 
 #: Width of the record's signal rows: v1, v2, θ*, saturation (``_end_sample`` reads θ*).
 SIGNAL_WIDTH = 4
 _THETA_STAR = 2
+_EXT_ON = EXTENSIONS.at("on")
 
 
 class Tables(NamedTuple):
@@ -140,25 +161,125 @@ def begin(i, tables, plants, timing):
 
 
 @njit(cache=True, inline="always")
-def advance(i, u1, u2, theta_star, tables, plants, timing):
-    """Hold (u1, u2) over plant i's sample k (θ* for the pitch error rule), integrate to
-    k + 1 and measure there; returns the status (on a loss at sample k the plant stays at k).
-    The caller never advances past the last sample (k < n − 1)."""
-    plant, disturbance, ref, sens, noise = _rows(i, tables)
-    k, n = plants.k[i], ref.shape[0]
-    z, y = plants.z[i], plants.y[i]
+def _record(i, plants, theta_star):
+    """Plant i's record views, θ* [rad] written at its current sample."""
     record = Record(plants.rec_x[i], plants.rec_u[i], plants.rec_signals[i], plants.rec_aux[i])
-    record.signals[k, _THETA_STAR] = theta_star
-    status = _end_sample(z, k, n, u1, u2, y, ref[k], disturbance, plant, timing,
-                         plants.tau[i], plants.work[i], record)  # fmt: skip
-    if status != COMPLETED:
-        return status
-    k += 1
+    record.signals[plants.k[i], _THETA_STAR] = theta_star
+    return record
+
+
+@njit(cache=True, inline="always")
+def _measure_next(i, tables, plants, timing):
+    """Plant i, integrated over its sample k, reaches k + 1: its bounds and measurement there;
+    returns the status."""
+    _, disturbance, _, sens, noise = _rows(i, tables)
+    k = plants.k[i] + 1
     plants.k[i] = k
+    z, y = plants.z[i], plants.y[i]
+    plant = PlantArgs(tables.plants[i % tables.plants.shape[0]],
+                      tables.extensions[i % tables.extensions.shape[0]])  # fmt: skip
     status = _begin_sample(z, k, disturbance, plant, timing.limits, y, plants.since[i])
     if status == COMPLETED:
         sense(y, k, sens, noise, plants.est[i], plants.line[i], timing.dt)
     return status
+
+
+@njit(cache=True, inline="always")
+def advance(i, u1, u2, theta_star, tables, plants, timing):
+    """Hold (u1, u2) over plant i's sample k (θ* for the pitch error rule), integrate to
+    k + 1 and measure there; returns the status (on a loss at sample k the plant stays at k).
+    The caller never advances past the last sample (k < n − 1)."""
+    plant, disturbance, ref, _, _ = _rows(i, tables)
+    k, n = plants.k[i], ref.shape[0]
+    record = _record(i, plants, theta_star)
+    status = _end_sample(plants.z[i], k, n, u1, u2, plants.y[i], ref[k], disturbance, plant,
+                         timing, plants.tau[i], plants.work[i], record)  # fmt: skip
+    if status != COMPLETED:
+        return status
+    return _measure_next(i, tables, plants, timing)
+
+
+class Lanes(NamedTuple):
+    """A block of up to LANES ideal plants in SIMD lanes (``sim.lanes._integrate``): states X
+    (6, L), held terms C (6, L), inputs U (2, L) [N], torques TAU (3, L) [N m], plant rows P
+    (L, 7), scratch (6, L), and which lanes integrate (L,)."""
+
+    X: np.ndarray
+    C: np.ndarray
+    U: np.ndarray
+    TAU: np.ndarray
+    P: np.ndarray
+    backup: np.ndarray
+    on: np.ndarray
+
+
+@njit(cache=True)
+def lanes_for(N):
+    """``Lanes`` for blocks of N plants: min(N, LANES) lanes."""
+    L = min(N, LANES)
+    return Lanes(np.zeros((6, L)), np.zeros((6, L)), np.zeros((2, L)), np.zeros((3, L)),
+                 np.zeros((L, 7)), np.zeros((6, L)), np.zeros(L, np.bool_))  # fmt: skip
+
+
+@njit(cache=True, inline="always")
+def laned(i, tables, plants):
+    """Whether plant i's next ``advance`` can run as ``hold``, ``integrate``, ``measure``: the
+    ideal plant (every extension off) before its last sample."""
+    ext = tables.extensions[i % tables.extensions.shape[0]]
+    return ext[_EXT_ON] == 0.0 and plants.k[i] < tables.references.shape[1] - 1
+
+
+@njit(cache=True, inline="always")
+def hold(i, j, u1, u2, theta_star, tables, plants, timing, lanes):
+    """``advance`` of plant i (``laned``) up to the integration: the output and tracking-error
+    rules and the record at sample k, then plant i's state, input, torques and the held terms
+    of ``plant.rk4_step`` in lane j (``lanes.on[j]``); returns the status."""
+    _, disturbance, ref, _, _ = _rows(i, tables)
+    k, z, tau = plants.k[i], plants.z[i], plants.tau[i]
+    record = _record(i, plants, theta_star)
+    lanes.on[j] = False
+    status = _record_sample(z, k, u1, u2, plants.y[i], ref[k], timing, record)
+    if status != COMPLETED:
+        return status
+    _torques(tau, k, disturbance.torques)
+    aux = record.aux[k]
+    aux[_ROTORS], aux[_ROTORS + 1], aux[_ROTORS + 2] = 0.5 * (u1 + u2), 0.5 * (u1 - u2), 0.0
+    p, P, C = tables.plants[i % tables.plants.shape[0]], lanes.P, lanes.C
+    for c in range(6):
+        lanes.X[c, j] = z[c]
+    for c in range(p.shape[0]):
+        P[j, c] = p[c]
+    lanes.U[0, j], lanes.U[1, j] = u1, u2
+    lanes.TAU[0, j], lanes.TAU[1, j], lanes.TAU[2, j] = tau[0], tau[1], tau[2]
+    C[0, j], C[1, j], C[2, j] = p[GRAVITY], p[ROLL_GAIN] * u1, p[YAW_GAIN] * u1
+    C[3, j], C[4, j] = tau[0] * p[INV_J_EPS], tau[1] * p[INV_J_PSI]
+    C[5, j] = p[PITCH_GAIN] * u2 + tau[2] * p[INV_J_THETA]
+    lanes.on[j] = True
+    return COMPLETED
+
+
+@njit(cache=True, inline="always")
+def integrate(lanes, timing):
+    """The block's sample: ``timing.substeps`` RK4 steps of every lane that ``hold`` filled
+    (the others carry a zero state)."""
+    X, C = lanes.X, lanes.C
+    for j in range(X.shape[1]):
+        if not lanes.on[j]:
+            for c in range(6):
+                X[c, j] = 0.0
+                C[c, j] = 0.0
+    h = timing.dt / timing.substeps
+    _integrate(X, C, lanes.U, lanes.TAU, lanes.P, h, timing.substeps, lanes.backup)
+
+
+@njit(cache=True, inline="always")
+def measure(i, j, tables, plants, timing, lanes):
+    """Plant i's state from lane j after ``integrate``, then sample k + 1 reached and
+    measured (``advance``'s end); returns the status."""
+    z = plants.z[i]
+    for c in range(6):
+        z[c] = lanes.X[c, j]
+    return _measure_next(i, tables, plants, timing)
 
 
 @njit(cache=True)
