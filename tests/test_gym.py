@@ -163,6 +163,18 @@ NOMINAL_SHORT = dataclasses.replace(preset("nominal"), duration=1.0)
 MIXED = {**RANDOMIZE, "extensions.rotor_lag": {"integers": [0, 1]}}
 
 
+def test_episode_draws_are_the_generators_uint64_words():
+    """``Core.draw`` reads raw words: the same as ``integers(0, 2**64, dtype=uint64)``."""
+    from gymnasium.utils import seeding
+
+    env = TrackingEnv(scenario=SHORT, randomize=RANDOMIZE)
+    for seed in range(20):
+        env.reset(seed=seed)
+        rng, _ = seeding.np_random(seed)
+        words = rng.integers(0, 2**64, size=1 + len(RANDOMIZE), dtype=np.uint64)
+        assert env.episode.seed == int(words[0] >> np.uint64(1))
+
+
 @pytest.mark.parametrize("parallel", [False, True])
 @pytest.mark.parametrize(("scenario", "randomize", "N"),
                          [(SHORT, RANDOMIZE, 4), (NOMINAL_SHORT, MIXED, 19)])  # fmt: skip

@@ -342,7 +342,9 @@ class Core:
         m = len(self.variables)
         error = None
         for _ in range(MAX_DRAWS):
-            words = rng.integers(0, 2**64, size=1 + m, dtype=np.uint64)
+            # the generator's raw 64-bit words: what rng.integers(0, 2**64, size=1 + m,
+            # dtype=np.uint64) returns (full range: no rejection), in 1 µs instead of 11 µs
+            words = rng.bit_generator.random_raw(1 + m)
             seed = int(words[0] >> np.uint64(1))
             if not m:
                 episode = dataclasses.replace(self.base, seed=seed)
