@@ -393,10 +393,10 @@ class Core:
 
     # ------------------------------------------------------------ stepping
 
-    def step(self, actions: np.ndarray, what: np.ndarray) -> Out:
+    def step(self, actions: np.ndarray, what: np.ndarray, resets: bool = True) -> Out:
         """One compiled step of every environment (``kernel``: ``what`` (N,) int8 of STEP,
-        RESET, HOLD); the arrays returned are the core's own (copy them before handing them
-        out)."""
+        RESET, HOLD; ``resets``: whether any is RESET, whose start is then checked); the
+        arrays returned are the core's own (copy them before handing them out)."""
         self._actions[:] = actions
         self._what[:] = what
         if len(self._chunks) == 1:
@@ -406,6 +406,8 @@ class Core:
             kernel.step(self._chunks[0])
             for f in others:
                 f.result()
+        if not resets:
+            return self.out
         reset = what == kernel.RESET
         if reset.any():
             started = self.out.status[reset]

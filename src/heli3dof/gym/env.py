@@ -101,7 +101,7 @@ class TrackingEnv(gym.Env):
         if a.shape[1] != len(self.action_names):
             raise ValueError(f"the {self._core.mode} action is {self.action_names}, got "
                              f"{np.shape(action)}")  # fmt: skip
-        out = self._core.step(a, self._step)
+        out = self._core.step(a, self._step, resets=False)
         terminated, truncated = bool(out.terminated[0]), bool(out.truncated[0])
         info = {"t": self.t}
         if terminated:

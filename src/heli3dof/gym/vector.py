@@ -90,9 +90,10 @@ class TrackingVectorEnv(VectorEnv):
             raise ValueError(f"actions must have shape {self._zeros.shape} "
                              f"({self.action_names} per environment), got {a.shape}")  # fmt: skip
         what = self._what
-        for i in np.flatnonzero(what == kernel.RESET):
+        resets = np.flatnonzero(what == kernel.RESET)
+        for i in resets:
             self._core.draw(i, self._rngs[i])
-        out = self._core.step(a, what)
+        out = self._core.step(a, what, resets=len(resets) > 0)
         self._what = np.where(out.terminated | out.truncated, kernel.RESET,
                               kernel.STEP).astype(np.int8)  # fmt: skip
         info = {"status": out.status.copy(), "_status": np.ones(self.num_envs, np.bool_)}
