@@ -49,20 +49,8 @@ from ..model.params import (
     YAW_GAIN,
 )
 from ..model.sensors import ESTIMATOR, sense, sensor_buffers
-from . import checks
-from .kernels import (
-    _ROTORS,
-    AUX_SIZE,
-    Disturbance,
-    PlantArgs,
-    Record,
-    Timing,
-    _begin_sample,
-    _end_sample,
-    _record_sample,
-    _start,
-    _torques,
-)
+from . import checks, kernels
+from .kernels import _ROTORS, AUX_SIZE, Disturbance, PlantArgs, Record, Timing, _torques
 from .lanes import LANES, _integrate
 from .status import COMPLETED, Status
 
@@ -70,6 +58,18 @@ from .status import COMPLETED, Status
 SIGNAL_WIDTH = 4
 _THETA_STAR = 2
 _EXT_ON = EXTENSIONS.at("on")
+
+
+def _inlined(dispatcher):
+    """The loop's compiled piece ``dispatcher`` inlined into its caller (numba's IR inlining;
+    no cache of its own): the single-run loop calls these pieces, which keeps its cold compile
+    short, while the stepper's callers (the gym's step, compiled once) inline them, so numba
+    prunes the reference counting across them (as calls they cost the vector env ≈ 20 %)."""
+    return njit(inline="always")(getattr(dispatcher, "py_func", dispatcher))
+
+
+_begin_sample, _end_sample = _inlined(kernels._begin_sample), _inlined(kernels._end_sample)
+_record_sample, _start = _inlined(kernels._record_sample), _inlined(kernels._start)
 
 
 class Tables(NamedTuple):
