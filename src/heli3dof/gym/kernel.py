@@ -113,14 +113,16 @@ def _inputs(i, agent, y, ref_row):
 
 
 @njit(cache=True, inline="always")
-def _observe(i, agent, plants, ref_row, obs_low, obs_high, out):
-    obs, y = out.obs[i], plants.y[i]
+def _observe(i, e, k):
+    """Environment i's observation at sample k (the tables indexed directly: no row views)."""
+    obs, y, last, lo, hi = e.out.obs, e.plants.y, e.agent.last, e.obs_low, e.obs_high
+    refs, q = e.tables.references, i % e.tables.references.shape[0]
     for j in range(6):
-        obs[j] = _clip(y[j], obs_low[j], obs_high[j])
-        obs[6 + j] = _clip(ref_row[j], obs_low[6 + j], obs_high[6 + j])
-    for j in range(agent.last.shape[1]):
-        a = agent.last[i, j]
-        obs[12 + j] = a if math.isfinite(a) else 0.0
+        obs[i, j] = _clip(y[i, j], lo[j], hi[j])
+        obs[i, 6 + j] = _clip(refs[q, k, j], lo[6 + j], hi[6 + j])
+    for j in range(last.shape[1]):
+        a = last[i, j]
+        obs[i, 12 + j] = a if math.isfinite(a) else 0.0
 
 
 class Envs(NamedTuple):
@@ -140,8 +142,10 @@ class Envs(NamedTuple):
     out: Out
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _reset_one(i, e):
+    """Environment i starts a new episode (a call, not inlined: it is rare, and inlined with
+    the extended plant's step it made the laned loop ≈ 15 % slower)."""
     a, out = e.agent, e.out
     out.status[i] = begin(i, e.tables, e.plants, e.timing)
     a.control_state[i] = a.control_init[i % a.control_init.shape[0]]
@@ -150,8 +154,7 @@ def _reset_one(i, e):
     out.reward[i] = 0.0
     out.terminated[i] = False
     out.truncated[i] = False
-    refs = e.tables.references[i % e.tables.references.shape[0]]
-    _observe(i, a, e.plants, refs[0], e.obs_low, e.obs_high, out)
+    _observe(i, e, 0)
 
 
 @njit(cache=True, inline="always")
@@ -166,26 +169,32 @@ def _act(i, e):
 
 @njit(cache=True, inline="always")
 def _settle(i, e, status, theta_star, c1, c2, c3):
-    """Reward, flags and observation of environment i after its plant's step (``status``)."""
-    a, plants, out, timing = e.agent, e.plants, e.out, e.timing
-    refs = e.tables.references[i % e.tables.references.shape[0]]
-    k, n = plants.k[i], refs.shape[0]
-    z, r, w = plants.z[i], refs[k], e.reward.weights
-    e_eps, e_psi = z[0] - r[0], z[1] - r[1]
-    e_theta = 0.0 if math.isnan(theta_star) else z[2] - theta_star
+    """Reward, flags and observation of environment i after its plant's step (``status``);
+    the tables indexed directly, as in ``_observe``."""
+    plants, out, dt, w = e.plants, e.out, e.timing.dt, e.reward.weights
+    refs, q = e.tables.references, i % e.tables.references.shape[0]
+    k, n, z = plants.k[i], refs.shape[1], plants.z
+    e_eps, e_psi = z[i, 0] - refs[q, k, 0], z[i, 1] - refs[q, k, 1]
+    e_theta = 0.0 if math.isnan(theta_star) else z[i, 2] - theta_star
     cost = w[0] * e_eps * e_eps + w[1] * e_psi * e_psi + w[2] * e_theta * e_theta
     effort = w[3] * c1 * c1 + w[4] * c2 * c2 + w[5] * c3 * c3
     if math.isfinite(effort):
         cost += effort
-    value = -timing.dt * cost
+    value = -dt * cost
     lost = status != COMPLETED
     if lost:
-        value -= e.reward.penalty * (n - 1 - k) * timing.dt
+        value -= e.reward.penalty * (n - 1 - k) * dt
     out.status[i] = status
     out.reward[i] = value
     out.terminated[i] = lost
     out.truncated[i] = not lost and k == n - 1
-    _observe(i, a, plants, r, e.obs_low, e.obs_high, out)
+    _observe(i, e, k)
+
+
+@njit(cache=True)
+def _advance_alone(i, e, u1, u2, theta_star):
+    """``stepper.advance`` of environment i (a call, not inlined, as ``_reset_one``)."""
+    return advance(i, u1, u2, theta_star, e.tables, e.plants, e.timing)
 
 
 @njit(cache=True, nogil=True)
@@ -219,7 +228,7 @@ def step(e):
             if laned(i, e.tables, e.plants):
                 codes[j] = hold(i, j, u1, u2, theta_star, e.tables, e.plants, e.timing, lanes)
             else:
-                codes[j] = advance(i, u1, u2, theta_star, e.tables, e.plants, e.timing)
+                codes[j] = _advance_alone(i, e, u1, u2, theta_star)
             held[j, 0], held[j, 1], held[j, 2], held[j, 3] = theta_star, c1, c2, c3
         if lanes.on.any():
             integrate(lanes, e.timing)

@@ -225,30 +225,32 @@ def lanes_for(N):
 def laned(i, tables, plants):
     """Whether plant i's next ``advance`` can run as ``hold``, ``integrate``, ``measure``: the
     ideal plant (every extension off) before its last sample."""
-    ext = tables.extensions[i % tables.extensions.shape[0]]
-    return ext[_EXT_ON] == 0.0 and plants.k[i] < tables.references.shape[1] - 1
+    on = tables.extensions[i % tables.extensions.shape[0], _EXT_ON]  # a read, no row view
+    return on == 0.0 and plants.k[i] < tables.references.shape[1] - 1
 
 
 @njit(cache=True, inline="always")
 def hold(i, j, u1, u2, theta_star, tables, plants, timing, lanes):
     """``advance`` of plant i (``laned``) up to the integration: the output and tracking-error
     rules and the record at sample k, then plant i's state, input, torques and the held terms
-    of ``plant.rk4_step`` in lane j (``lanes.on[j]``); returns the status."""
-    _, disturbance, ref, _, _ = _rows(i, tables)
+    of ``plant.rk4_step`` in lane j (``lanes.on[j]``); returns the status. Only the rows it
+    needs are views (each view's reference count is an atomic operation)."""
     k, z, tau = plants.k[i], plants.z[i], plants.tau[i]
+    ref_row = tables.references[i % tables.references.shape[0], k]
     record = _record(i, plants, theta_star)
     lanes.on[j] = False
-    status = _record_sample(z, k, u1, u2, plants.y[i], ref[k], timing, record)
+    status = _record_sample(z, k, u1, u2, plants.y[i], ref_row, timing, record)
     if status != COMPLETED:
         return status
-    _torques(tau, k, disturbance.torques)
+    _torques(tau, k, tables.torques[i % tables.jumps.shape[0]])
     aux = record.aux[k]
     aux[_ROTORS], aux[_ROTORS + 1], aux[_ROTORS + 2] = 0.5 * (u1 + u2), 0.5 * (u1 - u2), 0.0
-    p, P, C = tables.plants[i % tables.plants.shape[0]], lanes.P, lanes.C
+    P, C, row = lanes.P, lanes.C, i % tables.plants.shape[0]
     for c in range(6):
         lanes.X[c, j] = z[c]
-    for c in range(p.shape[0]):
-        P[j, c] = p[c]
+    for c in range(P.shape[1]):
+        P[j, c] = tables.plants[row, c]
+    p = P[j]
     lanes.U[0, j], lanes.U[1, j] = u1, u2
     lanes.TAU[0, j], lanes.TAU[1, j], lanes.TAU[2, j] = tau[0], tau[1], tau[2]
     C[0, j], C[1, j], C[2, j] = p[GRAVITY], p[ROLL_GAIN] * u1, p[YAW_GAIN] * u1
