@@ -31,7 +31,7 @@ from ..controllers.autopilot import limit_u2, realise
 from ..controllers.dispatch import controller_step
 from ..jit import njit
 from ..sim.status import COMPLETED
-from ..sim.stepper import advance, begin
+from ..sim.stepper import advance, begin, hold, integrate, laned, lanes_for, measure
 
 ACTION_MODES = ("forces", "virtual", "residual")
 FORCES, VIRTUAL, RESIDUAL = range(3)
@@ -113,14 +113,16 @@ def _inputs(i, agent, y, ref_row):
 
 
 @njit(cache=True, inline="always")
-def _observe(i, agent, plants, ref_row, obs_low, obs_high, out):
-    obs, y = out.obs[i], plants.y[i]
+def _observe(i, e, k):
+    """Environment i's observation at sample k (the tables indexed directly: no row views)."""
+    obs, y, last, lo, hi = e.out.obs, e.plants.y, e.agent.last, e.obs_low, e.obs_high
+    refs, q = e.tables.references, i % e.tables.references.shape[0]
     for j in range(6):
-        obs[j] = _clip(y[j], obs_low[j], obs_high[j])
-        obs[6 + j] = _clip(ref_row[j], obs_low[6 + j], obs_high[6 + j])
-    for j in range(agent.last.shape[1]):
-        a = agent.last[i, j]
-        obs[12 + j] = a if math.isfinite(a) else 0.0
+        obs[i, j] = _clip(y[i, j], lo[j], hi[j])
+        obs[i, 6 + j] = _clip(refs[q, k, j], lo[6 + j], hi[6 + j])
+    for j in range(last.shape[1]):
+        a = last[i, j]
+        obs[i, 12 + j] = a if math.isfinite(a) else 0.0
 
 
 class Envs(NamedTuple):
@@ -140,8 +142,10 @@ class Envs(NamedTuple):
     out: Out
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _reset_one(i, e):
+    """Environment i starts a new episode (a call, not inlined: it is rare, and inlined with
+    the extended plant's step it made the laned loop ≈ 15 % slower)."""
     a, out = e.agent, e.out
     out.status[i] = begin(i, e.tables, e.plants, e.timing)
     a.control_state[i] = a.control_init[i % a.control_init.shape[0]]
@@ -150,47 +154,87 @@ def _reset_one(i, e):
     out.reward[i] = 0.0
     out.terminated[i] = False
     out.truncated[i] = False
-    refs = e.tables.references[i % e.tables.references.shape[0]]
-    _observe(i, a, e.plants, refs[0], e.obs_low, e.obs_high, out)
+    _observe(i, e, 0)
 
 
 @njit(cache=True, inline="always")
-def _step_one(i, e):
-    a, plants, out, timing = e.agent, e.plants, e.out, e.timing
+def _act(i, e):
+    """Environment i's action clipped into ``agent.last[i]``; its (u1, u2, θ*, c1, c2, c3)."""
+    a = e.agent
     refs = e.tables.references[i % e.tables.references.shape[0]]
     for j in range(a.last.shape[1]):
         a.last[i, j] = _clip(e.actions[i, j], a.low[j], a.high[j])
-    u1, u2, theta_star, c1, c2, c3 = _inputs(i, a, plants.y[i], refs[plants.k[i]])
-    status = advance(i, u1, u2, theta_star, e.tables, plants, timing)
-    k, n = plants.k[i], refs.shape[0]
-    z, r, w = plants.z[i], refs[k], e.reward.weights
-    e_eps, e_psi = z[0] - r[0], z[1] - r[1]
-    e_theta = 0.0 if math.isnan(theta_star) else z[2] - theta_star
+    return _inputs(i, a, e.plants.y[i], refs[e.plants.k[i]])
+
+
+@njit(cache=True, inline="always")
+def _settle(i, e, status, theta_star, c1, c2, c3):
+    """Reward, flags and observation of environment i after its plant's step (``status``);
+    the tables indexed directly, as in ``_observe``."""
+    plants, out, dt, w = e.plants, e.out, e.timing.dt, e.reward.weights
+    refs, q = e.tables.references, i % e.tables.references.shape[0]
+    k, n, z = plants.k[i], refs.shape[1], plants.z
+    e_eps, e_psi = z[i, 0] - refs[q, k, 0], z[i, 1] - refs[q, k, 1]
+    e_theta = 0.0 if math.isnan(theta_star) else z[i, 2] - theta_star
     cost = w[0] * e_eps * e_eps + w[1] * e_psi * e_psi + w[2] * e_theta * e_theta
     effort = w[3] * c1 * c1 + w[4] * c2 * c2 + w[5] * c3 * c3
     if math.isfinite(effort):
         cost += effort
-    value = -timing.dt * cost
+    value = -dt * cost
     lost = status != COMPLETED
     if lost:
-        value -= e.reward.penalty * (n - 1 - k) * timing.dt
+        value -= e.reward.penalty * (n - 1 - k) * dt
     out.status[i] = status
     out.reward[i] = value
     out.terminated[i] = lost
     out.truncated[i] = not lost and k == n - 1
-    _observe(i, a, plants, r, e.obs_low, e.obs_high, out)
+    _observe(i, e, k)
+
+
+@njit(cache=True)
+def _advance_alone(i, e, u1, u2, theta_star):
+    """``stepper.advance`` of environment i (a call, not inlined, as ``_reset_one``)."""
+    return advance(i, u1, u2, theta_star, e.tables, e.plants, e.timing)
 
 
 @njit(cache=True, nogil=True)
 def step(e):
-    """Every environment of ``e`` (module docstring), without the GIL: ``core`` runs one call
-    per thread on chunks of environments whose arrays are views of their own (numba counts
-    the references to an array's memory atomically; threads slicing one shared array per
-    environment and sample fight over that counter, which made a prange version slower than
-    one thread; numba's prange also takes no nested tuples of arrays)."""
-    for i in range(e.actions.shape[0]):
-        what = e.what[i]
-        if what == STEP:
-            _step_one(i, e)
-        elif what == RESET:
-            _reset_one(i, e)
+    """Every environment of ``e`` (module docstring), without the GIL, in blocks of
+    ``lanes.LANES``: each environment of a block gets its inputs; those on the ideal plant
+    (``stepper.laned``) are held (``stepper.hold``), integrate together in SIMD lanes
+    (``stepper.integrate``) and are measured (``stepper.measure``); the others (the extended
+    plant: rotor lag, friction, stops, motor limits) step alone through ``stepper.advance``,
+    as before lanes. Both give the same bits. Then each is rewarded and observed. ``core``
+    runs one call per thread on chunks of environments whose arrays are views of their own
+    (numba counts the references to an array's memory atomically; threads slicing one shared
+    array per environment and sample fight over that counter, which made a prange version
+    slower than one thread; numba's prange also takes no nested tuples of arrays)."""
+    N = e.actions.shape[0]
+    lanes = lanes_for(N)
+    L = lanes.on.shape[0]
+    held = np.zeros((L, 4))  # θ*, c1, c2, c3 of each lane, from its action to its reward
+    codes, todo = np.zeros(L, np.int64), np.zeros(L, np.bool_)
+    for first in range(0, N, L):
+        m = min(L, N - first)
+        lanes.on[:] = False
+        for j in range(m):
+            i = first + j
+            todo[j] = e.what[i] == STEP
+            if e.what[i] == RESET:
+                _reset_one(i, e)
+            if not todo[j]:
+                continue
+            u1, u2, theta_star, c1, c2, c3 = _act(i, e)
+            if laned(i, e.tables, e.plants):
+                codes[j] = hold(i, j, u1, u2, theta_star, e.tables, e.plants, e.timing, lanes)
+            else:
+                codes[j] = _advance_alone(i, e, u1, u2, theta_star)
+            held[j, 0], held[j, 1], held[j, 2], held[j, 3] = theta_star, c1, c2, c3
+        if lanes.on.any():
+            integrate(lanes, e.timing)
+        for j in range(m):
+            if todo[j]:
+                i = first + j
+                if lanes.on[j]:
+                    codes[j] = measure(i, j, e.tables, e.plants, e.timing, lanes)
+                _settle(i, e, codes[j], held[j, 0], held[j, 1], held[j, 2], held[j, 3])
