@@ -33,6 +33,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .. import vmath
 from ..errors import ConfigError
 from ..jit import njit
 from ..layout import Layout
@@ -164,8 +165,15 @@ def command_rotors(z, k, u1, u2, ext, aux):
 
 
 @njit(cache=True, inline="always")
+def friction(rate, viscous, coulomb, velocity):
+    """f(ω) = b ω + c tanh(ω / ω_s) [N m] at the rate ω [rad/s]; tanh from ``vmath``
+    (branch-free, so the lane kernel ``sim.lanes`` vectorises the same arithmetic)."""
+    return viscous * rate + coulomb * vmath.tanh(rate / velocity)
+
+
+@njit(cache=True, inline="always")
 def _friction(rate, axis, ext):
-    return ext[_VISC + axis] * rate + ext[_COUL + axis] * math.tanh(rate / ext[_WS])
+    return friction(rate, ext[_VISC + axis], ext[_COUL + axis], ext[_WS])
 
 
 @njit(cache=True)
@@ -175,13 +183,11 @@ def derivatives(z, cmd_front, cmd_back, tau, p, ext, out):
     lag = ext[_LAG]
     f_front, f_back = (z[6], z[7]) if lag > 0 else (cmd_front, cmd_back)
     u1, u2 = f_front + f_back, f_front - f_back
-    c_eps, s_eps = math.cos(eps), math.sin(eps)
-    dd_eps = p[GRAVITY] * c_eps + p[ROLL_GAIN] * math.cos(theta) * u1
+    s_eps, c_eps = vmath.sincos(eps)
+    s_theta, c_theta = vmath.sincos(theta)
+    dd_eps = p[GRAVITY] * c_eps + p[ROLL_GAIN] * c_theta * u1
     dd_eps += (tau[0] - _friction(d_eps, 0, ext)) * p[INV_J_EPS]
-    dd_psi = (
-        p[YAW_GAIN] * c_eps * math.sin(theta) * u1
-        + (tau[1] - _friction(d_psi, 1, ext)) * p[INV_J_PSI]
-    )
+    dd_psi = p[YAW_GAIN] * c_eps * s_theta * u1 + (tau[1] - _friction(d_psi, 1, ext)) * p[INV_J_PSI]
     if ext[_GYRO] != 0.0:
         dd_eps -= (p[INV_J_EPS] / p[INV_J_PSI]) * s_eps * c_eps * d_psi * d_psi
         dd_psi = dd_psi / (c_eps * c_eps) + 2.0 * (s_eps / c_eps) * d_eps * d_psi
@@ -194,18 +200,25 @@ def derivatives(z, cmd_front, cmd_back, tau, p, ext, out):
         out[6] = out[7] = 0.0
 
 
+@njit(cache=True, inline="always")
+def stop(angle, rate, on, lo, hi, restitution):
+    """(angle [rad], rate [rad/s]) after one joint stop (lo, hi) [rad] (``on`` 0: none): an
+    angle past the stop is put back on it and its outward rate reversed and scaled by the
+    restitution. Branch-free (selects), so the lane kernel vectorises it; NaN passes."""
+    below = (on != 0.0) & (angle < lo)
+    above = (on != 0.0) & (angle > hi)
+    outward = (below & (rate < 0.0)) | (above & (rate > 0.0))
+    rate = -restitution * rate if outward else rate
+    angle = lo if below else (hi if above else angle)
+    return angle, rate
+
+
 @njit(cache=True)
 def apply_stops(z, ext):
     """Joint stops on ε and θ (see the module docstring); z is changed in place."""
     for angle, at in ((0, _ROLL_STOPS), (2, _PITCH_STOPS)):
-        if ext[at] == 0.0:
-            continue
-        lo, hi = ext[at + 1], ext[at + 2]
-        if z[angle] < lo or z[angle] > hi:
-            moving_out = z[angle + 3] < 0.0 if z[angle] < lo else z[angle + 3] > 0.0
-            z[angle] = lo if z[angle] < lo else hi
-            if moving_out:
-                z[angle + 3] = -ext[_RESTITUTION] * z[angle + 3]
+        z[angle], z[angle + 3] = stop(z[angle], z[angle + 3], ext[at], ext[at + 1],
+                                      ext[at + 2], ext[_RESTITUTION])  # fmt: skip
 
 
 @njit(cache=True)
