@@ -250,13 +250,13 @@ def _subset(items: list, index: list[int]) -> list:
     return items if len(items) == 1 else [items[i] for i in index]
 
 
-def _split_batch(controller, args, laned, kw) -> BatchResult:
-    """``simulate_batch`` of the laned runs on lanes and the others on the scalar loop,
-    merged back in run order."""
+def _split_batch(controller, args, extended, kw) -> BatchResult:
+    """``simulate_batch`` of the ideal-plant runs and of the extended-plant ones as two lane
+    batches (a block of lanes integrates one model), merged back in run order."""
     N = len(args["plants"])
     parts = []
-    for on_lanes in (True, False):
-        index = [i for i in range(N) if laned[i] == on_lanes]
+    for part in (False, True):
+        index = [i for i in range(N) if extended[i] == part]
         sub = {
             "plants": [args["plants"][i] for i in index],
             "x0": args["x0"][index],
@@ -268,8 +268,7 @@ def _split_batch(controller, args, laned, kw) -> BatchResult:
             "controllers": None if args["controllers"] is None
             else [list(args["controllers"])[i] for i in index],
         }  # fmt: skip
-        method = "lanes" if on_lanes else "scalar"
-        parts.append((index, simulate_batch(controller=controller, **sub, **kw, method=method)))
+        parts.append((index, simulate_batch(controller=controller, **sub, **kw, method="lanes")))
     first = parts[0][1]
     merged = {}
     for name in ("status", "samples", "metrics", "x", "u", "signals", "aux"):
@@ -314,11 +313,11 @@ def simulate_batch(
 
     ``method``: "lanes" (default) runs blocks of ``lanes.LANES`` runs with the plant (and the
     adaptive controller) in SIMD lanes (``sim.lanes``); "scalar" runs each run in the
-    single-run loop of ``kernels``. The lanes cover the ideal plant with any sensors and
-    every built-in controller; the runs whose ``extensions`` are active (rotor lag, friction,
-    stops, motor limits) fall back to the scalar loop, the others stay on lanes, and the
-    results come back in the order of ``plants``. Both methods give the same results bit
-    for bit.
+    single-run loop of ``kernels``. The lanes cover the ideal and the extended plant (rotor
+    lag, friction, stops, motor limits, gyroscopic terms: per-run ``extensions``) with any
+    sensors and every built-in controller; a batch that mixes runs with and without active
+    extensions runs as two lane batches, merged back in the order of ``plants``. Both methods
+    give the same results bit for bit.
     """
     choice(method, "simulate_batch method", METHODS)
     n, substeps = checks.samples(duration, fs), checks.substeps(substeps)
@@ -341,17 +340,14 @@ def simulate_batch(
     seeds = [integer(s, f"seeds[{i}]") for i, s in enumerate(seeds)]
     if len(seeds) != N:
         raise ConfigError(f"seeds must be {N} integers (one per plant), got {len(seeds)}")
-    laned = [not extensions[i % len(extensions)].active for i in range(N)]
-    if method == "lanes" and N > 0 and not all(laned):
-        if not any(laned):
-            method = "scalar"
-        else:
-            kw = dict(duration=duration, fs=fs, substeps=substeps, limits=limits,
-                      keep_series=keep_series, parallel=parallel)  # fmt: skip
-            args = dict(plants=plants, x0=X0, reference=references, disturbances=disturbances,
-                        extensions=extensions, sensors=sensors, seeds=seeds,
-                        controllers=controllers)  # fmt: skip
-            return _split_batch(controller, args, laned, kw)
+    extended = [extensions[i % len(extensions)].active for i in range(N)]
+    if method == "lanes" and 0 < sum(extended) < N:
+        kw = dict(duration=duration, fs=fs, substeps=substeps, limits=limits,
+                  keep_series=keep_series, parallel=parallel)  # fmt: skip
+        args = dict(plants=plants, x0=X0, reference=references, disturbances=disturbances,
+                    extensions=extensions, sensors=sensors, seeds=seeds,
+                    controllers=controllers)  # fmt: skip
+        return _split_batch(controller, args, extended, kw)
     shared = controllers is None  # one kernel for all (LQR's is a Riccati solve)
     per_run_kernels = [controller.kernel(dt)] * N if shared else [c.kernel(dt) for c in configs]
     kind = check_kind(per_run_kernels[0][0])

@@ -57,6 +57,8 @@ from ..controllers.adaptive import (
 from ..controllers.autopilot import _PITCH_LIMIT
 from ..controllers.dispatch import ADAPTIVE, controller_step
 from ..jit import njit, prange
+from ..model.extensions import VECTOR as EXTENSIONS
+from ..model.extensions import apply_stops, command_rotors, friction, rk4_step_extended, stop
 from ..model.params import (
     GRAVITY,
     INV_J_EPS,
@@ -70,7 +72,6 @@ from ..model.plant import ROTATE_MAX, rk4_step, rotate_small
 from ..model.sensors import ESTIMATOR, sense
 from ..model.sensors import VECTOR as SENSORS
 from .kernels import (
-    _CLIPPED,
     _J_SAMPLE,
     _J_STATE,
     _J_VALUE,
@@ -82,6 +83,7 @@ from .kernels import (
     _W_VALUE,
     _batch_results,
     _state_status,
+    _stop_status,
 )
 from .status import COMPLETED, NON_FINITE_CONTROL, PITCH_ERROR, ROLL_ERROR, YAW_ERROR
 
@@ -143,9 +145,10 @@ def _rk4_lanes(X, C, h):
 
 @njit(cache=True)
 def _integrate(X, C, U, TAU, P, h, substeps, backup):
-    """``substeps`` RK4 steps of every lane; if an argument left the vectorised core's range,
-    the sample is redone from its start lane by lane with ``plant.rk4_step`` (U (2, LANES)
-    inputs, TAU (3, LANES) torques, P (LANES, 7) plants; ``backup`` (6, LANES): scratch)."""
+    """``substeps`` RK4 steps of every lane of X (8, LANES; rows 0-5 are Eq. 1's state); if an
+    argument left the vectorised core's range, the sample is redone from its start lane by
+    lane with ``plant.rk4_step`` (U (2, LANES) inputs, TAU (3, LANES) torques, P (LANES, 7)
+    plants; ``backup`` (8, LANES): scratch)."""
     backup[:] = X
     bad = 0
     for _ in range(substeps):
@@ -155,19 +158,141 @@ def _integrate(X, C, U, TAU, P, h, substeps, backup):
     X[:] = backup
     x, tau = np.empty(6), np.empty(3)
     for j in range(X.shape[1]):
-        x[:] = X[:, j]
+        x[:] = X[:6, j]
         tau[:] = TAU[:, j]
         for _ in range(substeps):
             rk4_step(x, U[0, j], U[1, j], tau, P[j], h)
-        X[:, j] = x
+        X[:6, j] = x
+
+
+_EXT_ON, _LAG, _GYRO, _RESTITUTION, _VISC, _COUL, _WS, _ROLL_STOPS, _PITCH_STOPS = (
+    EXTENSIONS.at(f) for f in ("on", "rotor_lag", "gyroscopic", "restitution", "viscous",
+                               "coulomb", "coulomb_velocity", "roll_stops", "pitch_stops")
+)  # fmt: skip
 
 
 @njit(cache=True, inline="always")
-def _accumulate(acc, pend, j, k, dt, e0, e1, e2, v1, v2, u2, sat):
+def _rates_extended(z, cmd_front, cmd_back, t0, t1, t2, P, E, j):
+    """``extensions.derivatives`` of lane j at the stage state z (an 8-tuple): the same
+    operations in the same order, its branches as selects and sin/cos from the unguarded
+    ``vmath.sincos_core``; P (7, LANES) plants, E (·, LANES) extensions (``VECTOR``), τ [N m].
+    Returns dz/dt as an 8-tuple."""
+    lag = E[_LAG, j]
+    lagging = lag > 0
+    f_front = z[6] if lagging else cmd_front
+    f_back = z[7] if lagging else cmd_back
+    u1, u2 = f_front + f_back, f_front - f_back
+    s_eps, c_eps = vmath.sincos_core(z[0])
+    s_theta, c_theta = vmath.sincos_core(z[2])
+    d_eps, d_psi, d_theta = z[3], z[4], z[5]
+    ws = E[_WS, j]
+    dd_eps = P[GRAVITY, j] * c_eps + P[ROLL_GAIN, j] * c_theta * u1
+    dd_eps += (t0 - friction(d_eps, E[_VISC, j], E[_COUL, j], ws)) * P[INV_J_EPS, j]
+    dd_psi = (
+        P[YAW_GAIN, j] * c_eps * s_theta * u1
+        + (t1 - friction(d_psi, E[_VISC + 1, j], E[_COUL + 1, j], ws)) * P[INV_J_PSI, j]
+    )
+    gyro = E[_GYRO, j] != 0.0
+    gyro_eps = dd_eps - (P[INV_J_EPS, j] / P[INV_J_PSI, j]) * s_eps * c_eps * d_psi * d_psi
+    gyro_psi = dd_psi / (c_eps * c_eps) + 2.0 * (s_eps / c_eps) * d_eps * d_psi
+    dd_eps = gyro_eps if gyro else dd_eps
+    dd_psi = gyro_psi if gyro else dd_psi
+    dd_theta = (
+        P[PITCH_GAIN, j] * u2
+        + (t2 - friction(d_theta, E[_VISC + 2, j], E[_COUL + 2, j], ws)) * P[INV_J_THETA, j]
+    )
+    r_front = (cmd_front - z[6]) / lag if lagging else 0.0
+    r_back = (cmd_back - z[7]) / lag if lagging else 0.0
+    return d_eps, d_psi, d_theta, dd_eps, dd_psi, dd_theta, r_front, r_back
+
+
+@njit(cache=True, inline="always")
+def _stage(z, c, r):
+    """z + c r of two 8-tuples (the RK4 stage state)."""
+    return (z[0] + c * r[0], z[1] + c * r[1], z[2] + c * r[2], z[3] + c * r[3],
+            z[4] + c * r[4], z[5] + c * r[5], z[6] + c * r[6], z[7] + c * r[7])  # fmt: skip
+
+
+@njit(cache=True, inline="always")
+def _combine(z, w, r1, r2, r3, r4, c):
+    """Component c of the RK4 update z + w (r1 + 2 r2 + 2 r3 + r4) (c a literal: inlined, so
+    the tuple index is a constant)."""
+    return z[c] + w * (r1[c] + 2.0 * r2[c] + 2.0 * r3[c] + r4[c])
+
+
+@njit(cache=True, inline="always")
+def _bad_angles(z):
+    """How many of ε, θ of the stage state z are outside the core sin/cos range."""
+    return (1 if abs(z[0]) > vmath.SINCOS_MAX else 0) + (1 if abs(z[2]) > vmath.SINCOS_MAX else 0)
+
+
+@njit(cache=True)
+def _rk4_lanes_extended(Z, CMD, TAU, P, E, h):
+    """``extensions.rk4_step_extended`` of ``h`` [s] for every lane of Z (8, LANES), in place:
+    classic RK4 on the extended state with the rotor commands CMD (2, LANES) [N] and torques
+    TAU (3, LANES) [N m] held, then the joint stops (``extensions.stop``); the same operations
+    in the same order, branch-free (the loop vectorises). Returns how many sin/cos arguments
+    were outside ``vmath.SINCOS_MAX``; the caller then redoes the step with
+    ``rk4_step_extended`` itself."""
+    bad = 0
+    k = 0.5 * h
+    w = h / 6.0
+    for j in range(Z.shape[1]):
+        cf, cb, t0, t1, t2 = CMD[0, j], CMD[1, j], TAU[0, j], TAU[1, j], TAU[2, j]
+        z = (Z[0, j], Z[1, j], Z[2, j], Z[3, j], Z[4, j], Z[5, j], Z[6, j], Z[7, j])
+        r1 = _rates_extended(z, cf, cb, t0, t1, t2, P, E, j)
+        z2 = _stage(z, k, r1)
+        r2 = _rates_extended(z2, cf, cb, t0, t1, t2, P, E, j)
+        z3 = _stage(z, k, r2)
+        r3 = _rates_extended(z3, cf, cb, t0, t1, t2, P, E, j)
+        z4 = _stage(z, h, r3)
+        r4 = _rates_extended(z4, cf, cb, t0, t1, t2, P, E, j)
+        Z[0, j], Z[1, j] = _combine(z, w, r1, r2, r3, r4, 0), _combine(z, w, r1, r2, r3, r4, 1)
+        Z[2, j], Z[3, j] = _combine(z, w, r1, r2, r3, r4, 2), _combine(z, w, r1, r2, r3, r4, 3)
+        Z[4, j], Z[5, j] = _combine(z, w, r1, r2, r3, r4, 4), _combine(z, w, r1, r2, r3, r4, 5)
+        Z[6, j], Z[7, j] = _combine(z, w, r1, r2, r3, r4, 6), _combine(z, w, r1, r2, r3, r4, 7)
+        rest = E[_RESTITUTION, j]
+        Z[0, j], Z[3, j] = stop(Z[0, j], Z[3, j], E[_ROLL_STOPS, j], E[_ROLL_STOPS + 1, j],
+                                E[_ROLL_STOPS + 2, j], rest)  # fmt: skip
+        Z[2, j], Z[5, j] = stop(Z[2, j], Z[5, j], E[_PITCH_STOPS, j], E[_PITCH_STOPS + 1, j],
+                                E[_PITCH_STOPS + 2, j], rest)  # fmt: skip
+        bad += _bad_angles(z) + _bad_angles(z2) + _bad_angles(z3) + _bad_angles(z4)
+    return bad
+
+
+@njit(cache=True)
+def _integrate_extended(Z, CMD, TAU, P, E, h, substeps, backup, live):
+    """``substeps`` steps of ``_rk4_lanes_extended``; if an argument left the core's range,
+    the sample is redone from its start lane by lane (the live ones) with
+    ``rk4_step_extended`` (guarded trig). ``backup`` (8, LANES): scratch."""
+    backup[:] = Z
+    bad = 0
+    for _ in range(substeps):
+        bad += _rk4_lanes_extended(Z, CMD, TAU, P, E, h)
+    if bad == 0:
+        return
+    Z[:] = backup
+    z, tau, work = np.empty(8), np.empty(3), np.empty((5, 8))
+    p, ext = np.empty(P.shape[0]), np.empty(E.shape[0])
+    for j in range(Z.shape[1]):
+        if not live[j]:
+            continue
+        z[:] = Z[:, j]
+        tau[:] = TAU[:, j]
+        p[:] = P[:, j]
+        ext[:] = E[:, j]
+        for _ in range(substeps):
+            rk4_step_extended(z, CMD[0, j], CMD[1, j], tau, p, ext, h, work)
+        Z[:, j] = z
+
+
+@njit(cache=True, inline="always")
+def _accumulate(acc, pend, j, k, dt, e0, e1, e2, v1, v2, u2, sat, clipped):
     """Sample k of lane j is recorded: add sample k − 1's terms (held in ``pend``) to the
-    metric sums ``acc`` and hold sample k's. The same additions in the same order as
-    ``tracking_metrics`` makes from the recorded series (the last sample's weight is known
-    only when the run ends, hence the one-sample delay)."""
+    metric sums ``acc`` and hold sample k's (errors [rad], v1, v2, u2 [N], the saturation
+    and motor-clipping flags). The same additions in the same order as ``tracking_metrics``
+    makes from the recorded series (the last sample's weight is known only when the run
+    ends, hence the one-sample delay)."""
     if k > 0:
         w = 0.5 * dt if k == 1 else dt
         for a in range(3):
@@ -175,29 +300,29 @@ def _accumulate(acc, pend, j, k, dt, e0, e1, e2, v1, v2, u2, sat):
         for a in range(3, 6):
             acc[j, a] += dt * pend[j, a] * pend[j, a]
         acc[j, 12] += pend[j, 6]
+        acc[j, 13] += pend[j, 7]
     acc[j, 6] = max(acc[j, 6], abs(e0))
     acc[j, 7] = max(acc[j, 7], abs(e1))
     acc[j, 8] = max(acc[j, 8], abs(e2))
     pend[j, 0], pend[j, 1], pend[j, 2] = e0, e1, e2
-    pend[j, 3], pend[j, 4], pend[j, 5], pend[j, 6] = v1, v2, u2, sat
+    pend[j, 3], pend[j, 4], pend[j, 5], pend[j, 6], pend[j, 7] = v1, v2, u2, sat, clipped
 
 
 @njit(cache=True, inline="always")
-def _finish(acc, pend, j, stop, dt, out):
-    """``tracking_metrics`` of a run of ``stop`` samples from its sums (actuator clipping is
-    0 on the ideal plant)."""
+def _finish(acc, pend, j, n_rec, dt, out):
+    """``tracking_metrics`` of a run of ``n_rec`` recorded samples from its sums."""
     out[:] = np.nan
-    if stop < 2:
+    if n_rec < 2:
         return
     for a in range(3):
         acc[j, a] += 0.5 * dt * pend[j, a] * pend[j, a]
-    span = (stop - 1) * dt
+    span = (n_rec - 1) * dt
     for a in range(9):
         out[a] = acc[j, a]
     for a in range(3):
         out[9 + a] = math.sqrt(out[a] / span)
-    out[12] = acc[j, 12] / (stop - 1)
-    out[13] = 0.0 / (stop - 1)
+    out[12] = acc[j, 12] / (n_rec - 1)
+    out[13] = acc[j, 13] / (n_rec - 1)
 
 
 @njit(cache=True)
@@ -208,15 +333,26 @@ def _block(first, kind, tables, timing, n_sig, series, status, samples, metrics)
     the controller runs for all lanes at once (``adaptive_step_lanes``) when the kind has a
     lane form and every |ε| is inside ``vmath.SINCOS_MAX``, else lane by lane through
     ``controller_step``; every live lane then ends its sample (input and error checks,
-    recording, the held terms of the plant); the plant integrates all lanes together. The
-    per-sample work indexes the batch tables directly (no array views in the loop)."""
+    recording, the held terms of the plant); the plant integrates all lanes together.
+
+    The plant is the extended one (``extensions.rk4_step_extended`` on lanes) when the first
+    run's extensions are on, else Eq. 1: the engine sends ideal and extended runs in separate
+    batches. Extended runs add, per lane and as ``kernels._begin_sample`` / ``_advance`` do,
+    the joint stops after the jumps, the time-on-stop rule, the motor limits and rotor-lag
+    start (``command_rotors``) and the motor-clipping metric."""
     N, n = tables.plants.shape[0], tables.references.shape[1]
+    n_ext = tables.extensions.shape[0]
+    extended = tables.extensions[0, _EXT_ON] != 0.0
     keep = series.x.shape[0] == N
     m = min(LANES, N - first)
     dt, substeps, limits = timing.dt, timing.substeps, timing.limits
     h = dt / substeps
-    X, C, backup = np.zeros((6, LANES)), np.zeros((6, LANES)), np.empty((6, LANES))
+    X, C, backup = np.zeros((8, LANES)), np.zeros((6, LANES)), np.empty((8, LANES))
+    # extended: the lanes' plants and extensions as columns, the rotor commands [N]
+    PS, ES = np.zeros((7, LANES)), np.zeros((tables.extensions.shape[1], LANES))
+    CMD = np.zeros((2, LANES))
     U, TAU, P = np.zeros((2, LANES)), np.zeros((3, LANES)), np.zeros((LANES, 7))
+    since = np.full((LANES, 2), -1)  # the sample each lane came onto each joint stop
     Y, R = np.zeros((6, LANES)), np.zeros((6, LANES))
     live = np.zeros(LANES, np.bool_)
     live[:m] = True
@@ -225,13 +361,15 @@ def _block(first, kind, tables, timing, n_sig, series, status, samples, metrics)
     delays = np.zeros(m, np.int64)
     sensing = np.zeros(m, np.bool_)
     refs, dists = np.zeros(m, np.int64), np.zeros(m, np.int64)
-    acc, pend = np.zeros((LANES, 13)), np.zeros((LANES, 7))
+    acc, pend = np.zeros((LANES, 14)), np.zeros((LANES, 8))
     sig = np.zeros((LANES, max(n_sig, 1)))  # the signals of the lanes' current sample
     laned = kind == ADAPTIVE
     W = np.zeros(LANE_ROWS * LANES if laned else 0)
     for j in range(LANES):
         i = first + min(j, m - 1)  # masked lanes compute on a copy of the last run
-        X[:, j] = tables.x0[i]
+        X[:6, j] = tables.x0[i]
+        PS[:, j] = tables.plants[i]
+        ES[:, j] = tables.extensions[i % n_ext]
         ST[:, j] = tables.control_state[i]
         CP[:, j] = tables.control_params[i]
         if laned:
@@ -254,21 +392,25 @@ def _block(first, kind, tables, timing, n_sig, series, status, samples, metrics)
         tables.torques,
         tables.references,
     )
-    z, y, state = np.empty(6), np.empty(6), np.empty(n_state)
+    z, y, state, aux = np.empty(8), np.empty(6), np.empty(n_state), np.empty(3)
     for k in range(n):
         in_range = True
         for j in range(m):
             if not live[j]:
                 continue
             i, d, q = first + j, dists[j], refs[j]
-            for c in range(6):
+            for c in range(8):
                 z[c] = X[c, j]
             for r in range(jumps.shape[1]):
                 if jumps[d, r, _J_SAMPLE] == k:
                     z[int(jumps[d, r, _J_STATE])] += jumps[d, r, _J_VALUE]
-            for c in range(6):
+            if extended:
+                apply_stops(z, tables.extensions[i % n_ext])
+            for c in range(8):
                 X[c, j] = z[c]
             code = _state_status(z, limits)
+            if extended and code == COMPLETED:
+                code = _stop_status(z, k, tables.extensions[i % n_ext], limits, since[j])
             if code == COMPLETED:
                 for c in range(6):
                     y[c] = z[c]
@@ -328,16 +470,23 @@ def _block(first, kind, tables, timing, n_sig, series, status, samples, metrics)
                 elif abs(X[2, j] - sig[j, 2]) > bound:
                     code = PITCH_ERROR
             if code == COMPLETED:
+                if extended:  # motor limits, rotor lag from the first command (kernels._advance)
+                    z[6], z[7] = X[6, j], X[7, j]
+                    ext = tables.extensions[i % n_ext]
+                    CMD[0, j], CMD[1, j] = command_rotors(z, k, u1, u2, ext, aux)
+                    X[6, j], X[7, j] = z[6], z[7]
+                else:
+                    aux[0], aux[1], aux[2] = 0.5 * (u1 + u2), 0.5 * (u1 - u2), 0.0
                 _accumulate(acc, pend, j, k, dt, X[0, j] - R[0, j], X[1, j] - R[1, j],
-                            X[2, j] - sig[j, 2], sig[j, 0], sig[j, 1], u2, sig[j, 3])  # fmt: skip
+                            X[2, j] - sig[j, 2], sig[j, 0], sig[j, 1], u2, sig[j, 3],
+                            aux[2])  # fmt: skip
                 if keep:
                     for c in range(6):
                         series.x[i, k, c] = X[c, j]
                         series.aux[i, k, c] = Y[c, j]
                     series.u[i, k, 0], series.u[i, k, 1] = u1, u2
-                    series.aux[i, k, _ROTORS] = 0.5 * (u1 + u2)
-                    series.aux[i, k, _ROTORS + 1] = 0.5 * (u1 - u2)
-                    series.aux[i, k, _CLIPPED] = 0.0
+                    for c in range(3):
+                        series.aux[i, k, _ROTORS + c] = aux[c]
                 U[0, j], U[1, j] = u1, u2
                 t0 = t1 = t2 = 0.0
                 for r in range(torques.shape[1]):
@@ -366,7 +515,12 @@ def _block(first, kind, tables, timing, n_sig, series, status, samples, metrics)
                 if not live[j]:  # a masked lane: a benign state, nothing recorded
                     X[:, j] = 0.0
                     C[:, j] = 0.0
-            _integrate(X, C, U, TAU, P, h, substeps, backup)
+                    CMD[:, j] = 0.0
+                    TAU[:, j] = 0.0
+            if extended:
+                _integrate_extended(X, CMD, TAU, PS, ES, h, substeps, backup, live)
+            else:
+                _integrate(X, C, U, TAU, P, h, substeps, backup)
 
 
 @njit(cache=True)
