@@ -120,7 +120,8 @@ def expm1_core(y):
 @njit(cache=True, inline="always")
 def tanh(x):
     """tanh x, branch-free and valid for every x (see the module docstring)."""
-    m = expm1_core(2.0 * min(abs(x), 22.0))
+    a = abs(x)
+    m = expm1_core(2.0 * (22.0 if a > 22.0 else a))  # a select: numba's min is a call
     return math.copysign(m / (m + 2.0), x) if x == x else x
 
 

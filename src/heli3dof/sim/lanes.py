@@ -169,15 +169,25 @@ _EXT_ON, _LAG, _GYRO, _RESTITUTION, _VISC, _COUL, _WS, _ROLL_STOPS, _PITCH_STOPS
     EXTENSIONS.at(f) for f in ("on", "rotor_lag", "gyroscopic", "restitution", "viscous",
                                "coulomb", "coulomb_velocity", "roll_stops", "pitch_stops")
 )  # fmt: skip
+#: Rows of the held terms H (·, LANES) of the extended plant's lanes: the rotor commands
+#: [N], the torques [N m], the plant (``params.VECTOR``) and the extensions (``VECTOR``). One
+#: array, so the vectorised loop reads two arrays (Z and H) as ``_rk4_lanes`` does.
+_H_CMD, _H_TAU, _H_PLANT, _H_EXT = 0, 2, 5, 12
+_H_ROWS = _H_EXT + EXTENSIONS.size
+#: The lane's model parameters as a tuple (``_model``): the plant in ``params.VECTOR`` order
+#: (so GRAVITY … INV_J_THETA index it), then these extensions.
+_T_LAG, _T_WS, _T_GYRO, _T_VISC, _T_COUL = 7, 8, 9, 10, 13
 
 
 @njit(cache=True, inline="always")
-def _rates_extended(z, cmd_front, cmd_back, t0, t1, t2, P, E, j):
-    """``extensions.derivatives`` of lane j at the stage state z (an 8-tuple): the same
-    operations in the same order, its branches as selects and sin/cos from the unguarded
-    ``vmath.sincos_core``; P (7, LANES) plants, E (·, LANES) extensions (``VECTOR``), τ [N m].
-    Returns dz/dt as an 8-tuple."""
-    lag = E[_LAG, j]
+def _rates_extended(z, cmd_front, cmd_back, t0, t1, t2, m):
+    """``extensions.derivatives`` of one lane at the stage state z (an 8-tuple), commands [N]
+    and torques [N m] held, model parameters m (a tuple, ``_T_*``): the same operations in
+    the same order, its branches as selects and sin/cos from the unguarded
+    ``vmath.sincos_core``. Returns dz/dt as an 8-tuple. (Scalars and tuples only: an array
+    argument of an inlined function costs reference counts in the loop, which then stays
+    scalar.)"""
+    lag = m[_T_LAG]
     lagging = lag > 0
     f_front = z[6] if lagging else cmd_front
     f_back = z[7] if lagging else cmd_back
@@ -185,22 +195,18 @@ def _rates_extended(z, cmd_front, cmd_back, t0, t1, t2, P, E, j):
     s_eps, c_eps = vmath.sincos_core(z[0])
     s_theta, c_theta = vmath.sincos_core(z[2])
     d_eps, d_psi, d_theta = z[3], z[4], z[5]
-    ws = E[_WS, j]
-    dd_eps = P[GRAVITY, j] * c_eps + P[ROLL_GAIN, j] * c_theta * u1
-    dd_eps += (t0 - friction(d_eps, E[_VISC, j], E[_COUL, j], ws)) * P[INV_J_EPS, j]
-    dd_psi = (
-        P[YAW_GAIN, j] * c_eps * s_theta * u1
-        + (t1 - friction(d_psi, E[_VISC + 1, j], E[_COUL + 1, j], ws)) * P[INV_J_PSI, j]
-    )
-    gyro = E[_GYRO, j] != 0.0
-    gyro_eps = dd_eps - (P[INV_J_EPS, j] / P[INV_J_PSI, j]) * s_eps * c_eps * d_psi * d_psi
+    ws, v, c = m[_T_WS], _T_VISC, _T_COUL
+    dd_eps = m[GRAVITY] * c_eps + m[ROLL_GAIN] * c_theta * u1
+    dd_eps += (t0 - friction(d_eps, m[v], m[c], ws)) * m[INV_J_EPS]
+    fr_psi = friction(d_psi, m[v + 1], m[c + 1], ws)
+    dd_psi = m[YAW_GAIN] * c_eps * s_theta * u1 + (t1 - fr_psi) * m[INV_J_PSI]
+    gyro = m[_T_GYRO] != 0.0
+    gyro_eps = dd_eps - (m[INV_J_EPS] / m[INV_J_PSI]) * s_eps * c_eps * d_psi * d_psi
     gyro_psi = dd_psi / (c_eps * c_eps) + 2.0 * (s_eps / c_eps) * d_eps * d_psi
     dd_eps = gyro_eps if gyro else dd_eps
     dd_psi = gyro_psi if gyro else dd_psi
-    dd_theta = (
-        P[PITCH_GAIN, j] * u2
-        + (t2 - friction(d_theta, E[_VISC + 2, j], E[_COUL + 2, j], ws)) * P[INV_J_THETA, j]
-    )
+    fr_theta = friction(d_theta, m[v + 2], m[c + 2], ws)
+    dd_theta = m[PITCH_GAIN] * u2 + (t2 - fr_theta) * m[INV_J_THETA]
     r_front = (cmd_front - z[6]) / lag if lagging else 0.0
     r_back = (cmd_back - z[7]) / lag if lagging else 0.0
     return d_eps, d_psi, d_theta, dd_eps, dd_psi, dd_theta, r_front, r_back
@@ -214,10 +220,19 @@ def _stage(z, c, r):
 
 
 @njit(cache=True, inline="always")
-def _combine(z, w, r1, r2, r3, r4, c):
-    """Component c of the RK4 update z + w (r1 + 2 r2 + 2 r3 + r4) (c a literal: inlined, so
-    the tuple index is a constant)."""
-    return z[c] + w * (r1[c] + 2.0 * r2[c] + 2.0 * r3[c] + r4[c])
+def _update(z, w, r1, r2, r3, r4):
+    """The RK4 update z + w (r1 + 2 r2 + 2 r3 + r4) of two 8-tuples (constant indices only: a
+    tuple index passed as an argument compiles to a call, and the loop stays scalar)."""
+    return (
+        z[0] + w * (r1[0] + 2.0 * r2[0] + 2.0 * r3[0] + r4[0]),
+        z[1] + w * (r1[1] + 2.0 * r2[1] + 2.0 * r3[1] + r4[1]),
+        z[2] + w * (r1[2] + 2.0 * r2[2] + 2.0 * r3[2] + r4[2]),
+        z[3] + w * (r1[3] + 2.0 * r2[3] + 2.0 * r3[3] + r4[3]),
+        z[4] + w * (r1[4] + 2.0 * r2[4] + 2.0 * r3[4] + r4[4]),
+        z[5] + w * (r1[5] + 2.0 * r2[5] + 2.0 * r3[5] + r4[5]),
+        z[6] + w * (r1[6] + 2.0 * r2[6] + 2.0 * r3[6] + r4[6]),
+        z[7] + w * (r1[7] + 2.0 * r2[7] + 2.0 * r3[7] + r4[7]),
+    )
 
 
 @njit(cache=True, inline="always")
@@ -226,63 +241,73 @@ def _bad_angles(z):
     return (1 if abs(z[0]) > vmath.SINCOS_MAX else 0) + (1 if abs(z[2]) > vmath.SINCOS_MAX else 0)
 
 
-@njit(cache=True)
-def _rk4_lanes_extended(Z, CMD, TAU, P, E, h):
-    """``extensions.rk4_step_extended`` of ``h`` [s] for every lane of Z (8, LANES), in place:
-    classic RK4 on the extended state with the rotor commands CMD (2, LANES) [N] and torques
-    TAU (3, LANES) [N m] held, then the joint stops (``extensions.stop``); the same operations
-    in the same order, branch-free (the loop vectorises). Returns how many sin/cos arguments
+@njit(cache=True, error_model="numpy")  # a division by 0 gives inf, not a raise (a branch)
+def _rk4_lanes_extended(V, h):
+    """``extensions.rk4_step_extended`` of ``h`` [s] for every lane, in place: classic RK4 on
+    the extended state Z (8, LANES) with the held terms H (_H_ROWS, LANES: rotor commands,
+    torques, plant, extensions), then the joint stops (``extensions.stop``); the same
+    operations in the same order, branch-free (the loop vectorises). V is Z then H, flat
+    (row r, lane j at r·LANES + j), indexed directly: one object at constant offsets, which
+    LLVM can vectorise without alias checks (with separate arrays of run-time strides it needs
+    more than it allows, and a reshape hides the strides). Returns how many sin/cos arguments
     were outside ``vmath.SINCOS_MAX``; the caller then redoes the step with
     ``rk4_step_extended`` itself."""
     bad = 0
     k = 0.5 * h
     w = h / 6.0
-    for j in range(Z.shape[1]):
-        cf, cb, t0, t1, t2 = CMD[0, j], CMD[1, j], TAU[0, j], TAU[1, j], TAU[2, j]
-        z = (Z[0, j], Z[1, j], Z[2, j], Z[3, j], Z[4, j], Z[5, j], Z[6, j], Z[7, j])
-        r1 = _rates_extended(z, cf, cb, t0, t1, t2, P, E, j)
+    n = LANES
+    c, t, p, e = (8 + _H_CMD) * n, (8 + _H_TAU) * n, (8 + _H_PLANT) * n, (8 + _H_EXT) * n
+    for j in range(n):
+        cf, cb = V[c + j], V[c + n + j]
+        t0, t1, t2 = V[t + j], V[t + n + j], V[t + 2 * n + j]
+        z = (V[j], V[n + j], V[2 * n + j], V[3 * n + j], V[4 * n + j], V[5 * n + j],
+             V[6 * n + j], V[7 * n + j])  # fmt: skip
+        m = (V[p + j], V[p + n + j], V[p + 2 * n + j], V[p + 3 * n + j], V[p + 4 * n + j],
+             V[p + 5 * n + j], V[p + 6 * n + j], V[e + _LAG * n + j], V[e + _WS * n + j],
+             V[e + _GYRO * n + j], V[e + _VISC * n + j], V[e + (_VISC + 1) * n + j],
+             V[e + (_VISC + 2) * n + j], V[e + _COUL * n + j], V[e + (_COUL + 1) * n + j],
+             V[e + (_COUL + 2) * n + j])  # fmt: skip
+        r1 = _rates_extended(z, cf, cb, t0, t1, t2, m)
         z2 = _stage(z, k, r1)
-        r2 = _rates_extended(z2, cf, cb, t0, t1, t2, P, E, j)
+        r2 = _rates_extended(z2, cf, cb, t0, t1, t2, m)
         z3 = _stage(z, k, r2)
-        r3 = _rates_extended(z3, cf, cb, t0, t1, t2, P, E, j)
+        r3 = _rates_extended(z3, cf, cb, t0, t1, t2, m)
         z4 = _stage(z, h, r3)
-        r4 = _rates_extended(z4, cf, cb, t0, t1, t2, P, E, j)
-        Z[0, j], Z[1, j] = _combine(z, w, r1, r2, r3, r4, 0), _combine(z, w, r1, r2, r3, r4, 1)
-        Z[2, j], Z[3, j] = _combine(z, w, r1, r2, r3, r4, 2), _combine(z, w, r1, r2, r3, r4, 3)
-        Z[4, j], Z[5, j] = _combine(z, w, r1, r2, r3, r4, 4), _combine(z, w, r1, r2, r3, r4, 5)
-        Z[6, j], Z[7, j] = _combine(z, w, r1, r2, r3, r4, 6), _combine(z, w, r1, r2, r3, r4, 7)
-        rest = E[_RESTITUTION, j]
-        Z[0, j], Z[3, j] = stop(Z[0, j], Z[3, j], E[_ROLL_STOPS, j], E[_ROLL_STOPS + 1, j],
-                                E[_ROLL_STOPS + 2, j], rest)  # fmt: skip
-        Z[2, j], Z[5, j] = stop(Z[2, j], Z[5, j], E[_PITCH_STOPS, j], E[_PITCH_STOPS + 1, j],
-                                E[_PITCH_STOPS + 2, j], rest)  # fmt: skip
+        r4 = _rates_extended(z4, cf, cb, t0, t1, t2, m)
+        eps, psi, theta, d_eps, d_psi, d_theta, f_front, f_back = _update(z, w, r1, r2, r3, r4)
+        rest = V[e + _RESTITUTION * n + j]
+        roll, pitch = e + _ROLL_STOPS * n + j, e + _PITCH_STOPS * n + j
+        eps, d_eps = stop(eps, d_eps, V[roll], V[roll + n], V[roll + 2 * n], rest)
+        theta, d_theta = stop(theta, d_theta, V[pitch], V[pitch + n], V[pitch + 2 * n], rest)
+        V[j], V[n + j], V[2 * n + j], V[3 * n + j] = eps, psi, theta, d_eps
+        V[4 * n + j], V[5 * n + j], V[6 * n + j], V[7 * n + j] = d_psi, d_theta, f_front, f_back
         bad += _bad_angles(z) + _bad_angles(z2) + _bad_angles(z3) + _bad_angles(z4)
     return bad
 
 
 @njit(cache=True)
-def _integrate_extended(Z, CMD, TAU, P, E, h, substeps, backup, live):
-    """``substeps`` steps of ``_rk4_lanes_extended``; if an argument left the core's range,
-    the sample is redone from its start lane by lane (the live ones) with
-    ``rk4_step_extended`` (guarded trig). ``backup`` (8, LANES): scratch."""
+def _integrate_extended(V, Z, H, h, substeps, backup, live):
+    """``substeps`` steps of ``_rk4_lanes_extended`` (Z, H: the views of V); if an argument
+    left the core's range, the sample is redone from its start lane by lane (the live ones)
+    with ``rk4_step_extended`` (guarded trig). ``backup`` (8, LANES): scratch."""
     backup[:] = Z
     bad = 0
     for _ in range(substeps):
-        bad += _rk4_lanes_extended(Z, CMD, TAU, P, E, h)
+        bad += _rk4_lanes_extended(V, h)
     if bad == 0:
         return
     Z[:] = backup
     z, tau, work = np.empty(8), np.empty(3), np.empty((5, 8))
-    p, ext = np.empty(P.shape[0]), np.empty(E.shape[0])
+    p, ext = np.empty(_H_EXT - _H_PLANT), np.empty(_H_ROWS - _H_EXT)
     for j in range(Z.shape[1]):
         if not live[j]:
             continue
         z[:] = Z[:, j]
-        tau[:] = TAU[:, j]
-        p[:] = P[:, j]
-        ext[:] = E[:, j]
+        tau[:] = H[_H_TAU : _H_TAU + 3, j]
+        p[:] = H[_H_PLANT:_H_EXT, j]
+        ext[:] = H[_H_EXT:, j]
         for _ in range(substeps):
-            rk4_step_extended(z, CMD[0, j], CMD[1, j], tau, p, ext, h, work)
+            rk4_step_extended(z, H[_H_CMD, j], H[_H_CMD + 1, j], tau, p, ext, h, work)
         Z[:, j] = z
 
 
@@ -347,10 +372,11 @@ def _block(first, kind, tables, timing, n_sig, series, status, samples, metrics)
     m = min(LANES, N - first)
     dt, substeps, limits = timing.dt, timing.substeps, timing.limits
     h = dt / substeps
-    X, C, backup = np.zeros((8, LANES)), np.zeros((6, LANES)), np.empty((8, LANES))
-    # extended: the lanes' plants and extensions as columns, the rotor commands [N]
-    PS, ES = np.zeros((7, LANES)), np.zeros((tables.extensions.shape[1], LANES))
-    CMD = np.zeros((2, LANES))
+    # the state X (8, LANES) and, for the extended plant, the held terms H (commands, τ,
+    # plant, extensions) as views of one array (see _rk4_lanes_extended)
+    V = np.zeros((8 + _H_ROWS) * LANES)
+    X, H = V[: 8 * LANES].reshape((8, LANES)), V[8 * LANES :].reshape((_H_ROWS, LANES))
+    C, backup = np.zeros((6, LANES)), np.empty((8, LANES))
     U, TAU, P = np.zeros((2, LANES)), np.zeros((3, LANES)), np.zeros((LANES, 7))
     since = np.full((LANES, 2), -1)  # the sample each lane came onto each joint stop
     Y, R = np.zeros((6, LANES)), np.zeros((6, LANES))
@@ -368,8 +394,8 @@ def _block(first, kind, tables, timing, n_sig, series, status, samples, metrics)
     for j in range(LANES):
         i = first + min(j, m - 1)  # masked lanes compute on a copy of the last run
         X[:6, j] = tables.x0[i]
-        PS[:, j] = tables.plants[i]
-        ES[:, j] = tables.extensions[i % n_ext]
+        H[_H_PLANT:_H_EXT, j] = tables.plants[i]
+        H[_H_EXT:, j] = tables.extensions[i % n_ext]
         ST[:, j] = tables.control_state[i]
         CP[:, j] = tables.control_params[i]
         if laned:
@@ -473,7 +499,7 @@ def _block(first, kind, tables, timing, n_sig, series, status, samples, metrics)
                 if extended:  # motor limits, rotor lag from the first command (kernels._advance)
                     z[6], z[7] = X[6, j], X[7, j]
                     ext = tables.extensions[i % n_ext]
-                    CMD[0, j], CMD[1, j] = command_rotors(z, k, u1, u2, ext, aux)
+                    H[_H_CMD, j], H[_H_CMD + 1, j] = command_rotors(z, k, u1, u2, ext, aux)
                     X[6, j], X[7, j] = z[6], z[7]
                 else:
                     aux[0], aux[1], aux[2] = 0.5 * (u1 + u2), 0.5 * (u1 - u2), 0.0
@@ -502,6 +528,7 @@ def _block(first, kind, tables, timing, n_sig, series, status, samples, metrics)
                 C[3, j], C[4, j] = t0 * P[j, INV_J_EPS], t1 * P[j, INV_J_PSI]
                 C[5, j] = P[j, PITCH_GAIN] * u2 + t2 * P[j, INV_J_THETA]
                 TAU[0, j], TAU[1, j], TAU[2, j] = t0, t1, t2
+                H[_H_TAU, j], H[_H_TAU + 1, j], H[_H_TAU + 2, j] = t0, t1, t2
                 if k < n - 1:
                     continue
                 code, stop = COMPLETED, n
@@ -515,10 +542,9 @@ def _block(first, kind, tables, timing, n_sig, series, status, samples, metrics)
                 if not live[j]:  # a masked lane: a benign state, nothing recorded
                     X[:, j] = 0.0
                     C[:, j] = 0.0
-                    CMD[:, j] = 0.0
-                    TAU[:, j] = 0.0
+                    H[:_H_PLANT, j] = 0.0
             if extended:
-                _integrate_extended(X, CMD, TAU, PS, ES, h, substeps, backup, live)
+                _integrate_extended(V, X, H, h, substeps, backup, live)
             else:
                 _integrate(X, C, U, TAU, P, h, substeps, backup)
 
