@@ -17,7 +17,9 @@ Times, in one process:
 3. the same loop with ``scipy.integrate.solve_ivp`` (RK45) between the samples;
 4. batch throughput of ``engine.simulate_batch`` over ``--batch`` nominal plants with mass
    factors drawn from a seeded generator, series dropped: ``method="lanes"`` (the default)
-   and ``method="scalar"`` in ``--batch-repeat`` interleaved rounds, with their ratio.
+   and ``method="scalar"`` in ``--batch-repeat`` interleaved rounds, with their ratio; the
+   same on the ``realistic`` preset's extended plant (``--realistic`` runs, its extensions,
+   sensors, limits, x0 and disturbances) for each of ``--realistic-controllers``.
 
 Loops 2 and 3 are checked against our trajectory (max |Δangle| over every sample), so the
 times compare the same computation. Targets are printed with PASS/MISS; the single-run target
@@ -48,6 +50,7 @@ import numpy as np
 T_TARGET_MS = 1.5  # warm 20 s nominal run
 RATIO_TARGET = 300.0  # python-control time / our time
 LANES_TARGET = 4.0  # simulate_batch method="lanes" over method="scalar"
+LANES_EXTENDED_TARGET = 3.0  # the same on the extended plant (realistic preset), issue 13
 AGREEMENT_TOL = 1e-6  # max |Δangle| [rad] for the reference loops to count as the same run
 
 
@@ -324,15 +327,25 @@ def bench_reference(scenario, make, kwargs, runs: int, duration: float, ours_x) 
 # ---------------------------------------------------------------- 4. batch
 
 
-def bench_batch(scenario, N: int, repeat: int, seed: int) -> dict:
+def bench_batch(
+    scenario, N: int, repeat: int, seed: int, controller_name=None, lab: bool = False
+) -> dict:
     """Both ``simulate_batch`` methods on the same plants, timed in interleaved rounds (lanes,
     then scalar, ``repeat`` times) so a change of load hits both; the top-level figures are
-    the default method's (lanes)."""
+    the default method's (lanes). ``controller_name``: a registry controller instead of the
+    scenario's; ``lab``: with the scenario's extensions, sensors, limits, x0 and
+    disturbances (the extended plant)."""
     import numba
 
+    from heli3dof.controllers.registry import make_controller
     from heli3dof.sim import engine, lanes
 
+    controller = scenario.controller if controller_name is None else make_controller(
+        controller_name)  # fmt: skip
     kw = dict(duration=scenario.duration, fs=scenario.fs, substeps=scenario.substeps)
+    if lab:
+        kw |= dict(x0=scenario.x0, disturbances=scenario.disturbances, limits=scenario.limits,
+                   extensions=scenario.extensions, sensors=scenario.sensors)  # fmt: skip
     factors = np.random.default_rng(seed).uniform(0.5, 2.0, N)
     plants = [scenario.plant.with_mass_factor(float(f)) for f in factors]
     # First call (compile or cache load) on two plants, keeping the series to check that the
@@ -340,13 +353,13 @@ def bench_batch(scenario, N: int, repeat: int, seed: int) -> dict:
     first, identical = {}, True
     for method in engine.METHODS:
         t0 = time.perf_counter()
-        small = engine.simulate_batch(plants[:2], scenario.controller, scenario.reference,
+        small = engine.simulate_batch(plants[:2], controller, scenario.reference,
                                       keep_series=True, method=method, **kw)  # fmt: skip
         first[method] = time.perf_counter() - t0
         identical &= all(
             np.array_equal(
                 small.x[i, : small.samples[i]],
-                engine.simulate(plants[i], scenario.controller, scenario.reference, **kw).x,
+                engine.simulate(plants[i], controller, scenario.reference, **kw).x,
             )
             for i in range(2)
         )
@@ -356,7 +369,7 @@ def bench_batch(scenario, N: int, repeat: int, seed: int) -> dict:
         for method in engine.METHODS:
             gc.collect()
             t0 = time.perf_counter()
-            res[method] = engine.simulate_batch(plants, scenario.controller, scenario.reference,
+            res[method] = engine.simulate_batch(plants, controller, scenario.reference,
                                                 method=method, **kw)  # fmt: skip
             times[method].append(time.perf_counter() - t0)
     same = all(
@@ -371,6 +384,9 @@ def bench_batch(scenario, N: int, repeat: int, seed: int) -> dict:
     round_ratios = [s / l for s, l in zip(times["scalar"], times["lanes"], strict=True)]
     best = per["lanes"]["best"]
     return {
+        "scenario": scenario.name,
+        "controller": controller_name or "preset's",
+        "mean_samples": float(res["lanes"].samples.mean()),
         "N": N,
         "mass_factor_range": [0.5, 2.0],
         "seed": seed,
@@ -407,6 +423,37 @@ def fmt_t(seconds: float) -> str:
 
 def mark(ok: bool) -> str:
     return "PASS" if ok else "MISS"
+
+
+def batch_lines(b: dict) -> list[str]:
+    """The report's lines of one ``bench_batch`` result."""
+    lines = [
+        "",
+        f"batch: engine.simulate_batch, N = {b['N']} {b['scenario']} plants (mass factor "
+        f"U{tuple(b['mass_factor_range'])}, seed {b['seed']}), controller {b['controller']}, "
+        f"series dropped, {b['threads']} threads ({b['threading_layer']}), best of "
+        f"{b['repeat']}",
+        f"  wall {b['best']:.3f} s (median {b['median']:.3f} s) -> {b['runs_per_s']:.0f} "
+        f"runs/s, {b['per_run_wall'] * 1e3:.3f} ms per run wall, "
+        f"{b['per_run_core'] * 1e3:.3f} ms per run per core",
+        f"  {b['succeeded']}/{b['N']} runs kept control (mean {b['mean_samples']:.0f} samples "
+        f"per run); first call (2 runs, compile or cache load) {b['first_call_2_runs']:.2f} s; "
+        f"batch series == single runs: {b['matches_single_runs']}",
+    ]
+    for m, label in (("lanes", f"lanes (blocks of {b['lanes_block']})"),
+                     ("scalar", "scalar (one run per loop)")):  # fmt: skip
+        r = b["methods"][m]
+        lines.append(
+            f"  method={m:<7} {label:<26} best {r['best']:.3f} s -> {r['runs_per_s']:6.0f} "
+            f"runs/s; median {r['median']:.3f} s -> {r['runs_per_s_median']:6.0f} runs/s"
+        )
+    lines.append(
+        f"  lanes / scalar throughput: {b['lanes_over_scalar']:.2f}x on the best times, "
+        f"{b['lanes_over_scalar_median_round']:.2f}x median of the {b['repeat']} "
+        f"interleaved rounds; lanes == scalar bit for bit: {b['lanes_equal_scalar']}; "
+        f"first call scalar {b['first_call_2_runs_scalar']:.2f} s"
+    )
+    return lines
 
 
 def report(out: dict) -> str:
@@ -481,33 +528,8 @@ def report(out: dict) -> str:
                 f"controller+reference = {100 * case['controller_and_reference_share']:.0f}% "
                 f"of its time"
             )
-    if "batch" in out:
-        b = out["batch"]
-        lines += [
-            "",
-            f"batch: engine.simulate_batch, N = {b['N']} nominal plants (mass factor "
-            f"U{tuple(b['mass_factor_range'])}, seed {b['seed']}), series dropped, "
-            f"{b['threads']} threads ({b['threading_layer']}), best of {b['repeat']}",
-            f"  wall {b['best']:.3f} s (median {b['median']:.3f} s) -> {b['runs_per_s']:.0f} "
-            f"runs/s, {b['per_run_wall'] * 1e3:.3f} ms per run wall, "
-            f"{b['per_run_core'] * 1e3:.3f} ms per run per core",
-            f"  {b['succeeded']}/{b['N']} runs kept control; first call (2 runs, compile or "
-            f"cache load) {b['first_call_2_runs']:.2f} s; batch series == single runs: "
-            f"{b['matches_single_runs']}",
-        ]
-        for m, label in (("lanes", f"lanes (blocks of {b['lanes_block']})"),
-                         ("scalar", "scalar (one run per loop)")):  # fmt: skip
-            r = b["methods"][m]
-            lines.append(
-                f"  method={m:<7} {label:<26} best {r['best']:.3f} s -> {r['runs_per_s']:6.0f} "
-                f"runs/s; median {r['median']:.3f} s -> {r['runs_per_s_median']:6.0f} runs/s"
-            )
-        lines.append(
-            f"  lanes / scalar throughput: {b['lanes_over_scalar']:.2f}x on the best times, "
-            f"{b['lanes_over_scalar_median_round']:.2f}x median of the {b['repeat']} "
-            f"interleaved rounds; lanes == scalar bit for bit: {b['lanes_equal_scalar']}; "
-            f"first call scalar {b['first_call_2_runs_scalar']:.2f} s"
-        )
+    for b in [out["batch"]] * ("batch" in out) + out.get("batch_realistic", []):
+        lines += batch_lines(b)
     lines += ["", "targets:"]
     for t in out["targets"]:
         lines.append(f"  [{t['status']}] {t['name']}: {t['value']}  (target {t['target']})")
@@ -556,6 +578,17 @@ def targets(out: dict, batch_target: float) -> list[dict]:
                 "status": mark(ratio >= LANES_TARGET and out["batch"]["lanes_equal_scalar"]),
             }
         )
+    for b in out.get("batch_realistic", []):
+        ratio = b["lanes_over_scalar_median_round"]
+        res.append(
+            {
+                "name": f"lanes over scalar on {b['scenario']}, controller {b['controller']} "
+                f"({b['succeeded']}/{b['N']} kept control; median round)",
+                "value": f"{ratio:.2f}x",
+                "target": f">= {LANES_EXTENDED_TARGET:g}x",
+                "status": mark(ratio >= LANES_EXTENDED_TARGET and b["lanes_equal_scalar"]),
+            }
+        )
     return res
 
 
@@ -584,6 +617,19 @@ def main(argv=None) -> int:
     )
     ap.add_argument(
         "--batch-repeat", type=int, default=1, metavar="R", help="timed repetitions of the batch"
+    )
+    ap.add_argument(
+        "--realistic",
+        type=int,
+        default=2000,
+        metavar="N",
+        help="plants in the batch benchmark on the realistic preset (extended plant; 0 skips)",
+    )
+    ap.add_argument(
+        "--realistic-controllers",
+        default="preset,adaptive-lab",
+        metavar="NAMES",
+        help="controllers of the realistic batch: 'preset' (the scenario's) or registry names",
     )
     ap.add_argument(
         "--ref-duration",
@@ -658,6 +704,15 @@ def main(argv=None) -> int:
     if args.batch > 0:
         log(f"4/4 batch of {args.batch} ...")
         out["batch"] = bench_batch(scenario, args.batch, args.batch_repeat, args.seed)
+
+    if args.realistic > 0:
+        lab = PRESETS["realistic"]
+        out["batch_realistic"] = []
+        for name in args.realistic_controllers.split(","):
+            log(f"4/4 batch of {args.realistic} on realistic, controller {name} ...")
+            out["batch_realistic"].append(bench_batch(
+                lab, args.realistic, args.batch_repeat, args.seed,
+                None if name == "preset" else name, lab=True))  # fmt: skip
 
     out["load_average_after"] = _loadavg()
     batch_target = args.batch_target

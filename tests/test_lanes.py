@@ -1,6 +1,6 @@
-"""The lane kernel (``sim.lanes``) against the scalar loop: every preset and every built-in
-controller give the same σ_e, σ_c, status and samples (≤ 1e-9 relative); masked lanes, the
-scalar fallback for the extended plant, the range guard, and NUMBA_DISABLE_JIT."""
+"""The lane kernel (``sim.lanes``) against the scalar loop, bit for bit: every preset (the ideal
+and the extended plants) and every built-in controller; masked lanes, per-run extensions,
+joint stops, mixed ideal/extended batches, the range guards, and NUMBA_DISABLE_JIT."""
 
 import dataclasses
 import json
@@ -17,7 +17,7 @@ from heli3dof.model.disturbances import Disturbances
 from heli3dof.model.sensors import Sensors
 from heli3dof.scenario.presets import PRESETS
 from heli3dof.sim import lanes
-from heli3dof.sim.engine import Limits, simulate_batch
+from heli3dof.sim.engine import Limits, simulate, simulate_batch
 
 FACTORS = (0.5, 0.8, 1.0, 1.3, 2.0, 3.5)  # 3.5: the adaptive controller loses some of these
 
@@ -106,9 +106,56 @@ def test_the_parallel_lane_batch_gives_the_serial_results():
         np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
 
 
-def test_extended_plant_runs_fall_back_to_the_scalar_loop_in_run_order():
-    """Runs with active extensions go to the scalar kernel (bit-identical to method="scalar"),
-    the others stay on lanes; the merged result keeps the order of the plants."""
+def _varied_extensions(n):
+    """Per-run extended plants: friction, rotor lag (0 in some), stops, tight motor limits,
+    the gyroscopic terms on and off."""
+    base = PRESETS["quanser-nominal"].extensions
+    rng = np.random.default_rng(11)
+    out = []
+    for i in range(n):
+        out.append(dataclasses.replace(
+            base,
+            viscous=tuple(rng.uniform(0.0, 0.1, 3)), coulomb=tuple(rng.uniform(0.0, 0.02, 3)),
+            coulomb_velocity=float(rng.uniform(0.005, 0.05)),
+            rotor_lag=0.0 if i % 4 == 0 else float(rng.uniform(0.01, 0.06)),
+            voltage_limits=(-float(rng.uniform(6.0, 24.0)), float(rng.uniform(6.0, 24.0))),
+            roll_stops=None if i % 5 == 1 else (-0.4, float(rng.uniform(0.3, 0.55))),
+            pitch_stops=(-0.5585, 0.5585), restitution=float(rng.uniform(0.0, 0.5)),
+            gyroscopic=i % 3 != 2,
+        ))  # fmt: skip
+    return out
+
+
+@pytest.mark.parametrize("name", ["adaptive", "lqr", "adaptive-lab-quanser"])
+def test_per_run_extensions_hit_stops_clip_and_lose_control_on_lanes(name):
+    """Per-run extension parameters in one batch (a block and a partial one): runs that end
+    on a joint stop, lose control mid-block or complete; the motor limits clip (metric 13)."""
+    s = PRESETS["quanser-nominal"]
+    N = lanes.LANES + 5
+    factors = np.random.default_rng(3).uniform(0.5, 2.0, N)
+    kw = dict(extensions=_varied_extensions(N), keep_series=True,
+              seeds=list(range(N)), duration=8.0)  # fmt: skip
+    a = _batch(s, make_controller(name), "scalar", factors=factors, **kw)
+    b = _batch(s, make_controller(name), "lanes", factors=factors, **kw)
+    _assert_agree(a, b)
+    if name == "adaptive":
+        assert len(set(a.status.tolist())) >= 2 and (a.samples < a.samples.max()).any()
+    assert (a.metrics[:, 13] > 0).any()
+
+
+def test_runs_that_end_on_a_joint_stop_agree():
+    """ROLL_STOP / PITCH_STOP (the time-on-stop rule, per lane) beside completed runs."""
+    s = PRESETS["quanser-nominal"]
+    factors = (0.5, 0.8, 1.0, 1.3, 2.0, 3.5) * 3
+    a = _batch(s, s.controller, "scalar", factors=factors, keep_series=True, duration=6.0)
+    b = _batch(s, s.controller, "lanes", factors=factors, keep_series=True, duration=6.0)
+    assert {9, 10} & set(a.status.tolist())  # ROLL_STOP, PITCH_STOP
+    _assert_agree(a, b)
+
+
+def test_mixed_ideal_and_extended_runs_are_laned_in_run_order():
+    """Runs with and without active extensions in one batch: two lane batches, merged in the
+    order of the plants, bit-identical to method="scalar"."""
     s, lab = PRESETS["nominal"], PRESETS["realistic"]
     ext = [lab.extensions if i % 3 == 1 else s.extensions for i in range(7)]
     sens = [lab.sensors if i % 2 else s.sensors for i in range(7)]
@@ -119,7 +166,7 @@ def test_extended_plant_runs_fall_back_to_the_scalar_loop_in_run_order():
     _assert_agree(a, b)
 
 
-def test_the_fallback_sends_only_extended_plant_runs_to_the_scalar_kernel(monkeypatch):
+def test_every_run_goes_to_the_lane_kernel(monkeypatch):
     from heli3dof.sim import kernels
 
     calls = []
@@ -134,13 +181,44 @@ def test_the_fallback_sends_only_extended_plant_runs_to_the_scalar_kernel(monkey
     s, lab = PRESETS["nominal"], PRESETS["realistic"]
     ext = [lab.extensions if i in (1, 4) else s.extensions for i in range(6)]
     _batch(s, s.controller, "lanes", factors=FACTORS, extensions=ext, duration=0.5)
-    assert sorted(calls) == [("kernels", 2), ("lanes", 4)]
+    assert sorted(calls) == [("lanes", 2), ("lanes", 4)]
     calls.clear()
     _batch(s, s.controller, "lanes", factors=FACTORS, extensions=lab.extensions, duration=0.5)
-    assert calls == [("kernels", 6)]
+    assert calls == [("lanes", 6)]
     calls.clear()
     _batch(s, s.controller, "lanes", factors=FACTORS, duration=0.5)
     assert calls == [("lanes", 6)]
+
+
+@pytest.mark.parametrize("preset", ["realistic", "quanser-nominal"])
+def test_single_runs_equal_the_lane_batch_rows_on_the_extended_plant(preset):
+    s = PRESETS[preset]
+    factors = (0.7, 1.0, 1.6)
+    b = _batch(s, s.controller, "lanes", factors=factors, keep_series=True)
+    for i, f in enumerate(factors):
+        r = simulate(s.plant.with_mass_factor(f), s.controller, s.reference,
+                     duration=s.duration, fs=s.fs, substeps=s.substeps, x0=s.x0,
+                     disturbances=s.disturbances, limits=s.limits, extensions=s.extensions,
+                     sensors=s.sensors, seed=s.seed + i)  # fmt: skip
+        k = b.samples[i]
+        assert r.success == (b.status[i] == 0) and len(r.t) == k
+        np.testing.assert_array_equal(r.x, b.x[i, :k])
+        np.testing.assert_array_equal(r.u, b.u[i, :k])
+
+
+def test_the_range_guard_of_the_extended_lanes():
+    """An extended plant (friction, lag, no stops) with the limits off and a roll far beyond
+    vmath.SINCOS_MAX: that sample is redone lane by lane with rk4_step_extended."""
+    s = PRESETS["nominal"]
+    ext = dataclasses.replace(PRESETS["realistic"].extensions, roll_stops=None,
+                              pitch_stops=None)  # fmt: skip
+    off = Limits(max_roll=np.inf, max_pitch=np.inf, max_rate=np.inf, max_error=np.inf)
+    x0 = [[3e6, 0.0, 0.1, 0.0, 0.0, 0.0], [0.25, 0.25, 0.25, 0.0, 0.0, 0.0]]
+    kw = dict(x0=x0, limits=off, duration=2.0, extensions=ext, keep_series=True)
+    a = _batch(s, make_controller("pid"), "scalar", factors=(1.0, 1.0), **kw)
+    b = _batch(s, make_controller("pid"), "lanes", factors=(1.0, 1.0), **kw)
+    assert abs(a.x[0, 0, 0]) > 1e6
+    _assert_agree(a, b)
 
 
 def test_the_range_guard_redoes_a_step_whose_angles_leave_the_core_range():
@@ -171,11 +249,15 @@ _SCRIPT = """
 import json, sys
 from heli3dof.scenario.presets import PRESETS
 from heli3dof.sim.engine import simulate_batch
-s = PRESETS["disturbances"]
-plants = [s.plant.with_mass_factor(f) for f in (0.7, 1.0, 1.6)]
-b = simulate_batch(plants, s.controller, s.reference, duration=1.5, x0=s.x0,
-                   disturbances=s.disturbances, method="lanes", parallel=False)
-print(json.dumps([b.metrics.tolist(), b.status.tolist(), b.samples.tolist()]))
+out = []
+for name in ("disturbances", "quanser-nominal"):
+    s = PRESETS[name]
+    plants = [s.plant.with_mass_factor(f) for f in (0.7, 1.0, 1.6)]
+    b = simulate_batch(plants, s.controller, s.reference, duration=1.5, x0=s.x0,
+                       disturbances=s.disturbances, extensions=s.extensions,
+                       sensors=s.sensors, method="lanes", parallel=False)
+    out.append([b.metrics.tolist(), b.status.tolist(), b.samples.tolist()])
+print(json.dumps(out))
 """
 
 
