@@ -12,20 +12,36 @@ and cos from ``vmath.sincos_core`` and ``plant.rotate_small`` (no libm call, no 
 lane whose run stops is masked: its run's status, samples and metrics are written and the
 lane carries a zero state to the block's end; a last block with fewer runs masks the rest.
 
+The extended plant (``PlantExtensions.active``: rotor lag, friction, joint stops, motor
+limits, gyroscopic terms; per-run parameters) runs on lanes too. Per lane, as
+``kernels._begin_sample`` / ``_advance`` do: the joint stops after the jumps
+(``apply_stops``), the time-on-stop rule (``_stop_status``, a ``since`` per lane), the motor
+limits and the rotor-lag start (``command_rotors``), the forces and the clipping flag in the
+series and the clipping metric; then ``_rk4_lanes_extended`` vectorises
+``extensions.rk4_step_extended`` (classic RK4 on the 8-state z, friction's tanh from
+``vmath.tanh``, the lag and gyroscopic branches and the stops as selects). A block
+integrates one model, so ``engine.simulate_batch`` sends the ideal and the extended runs of
+a mixed batch as two lane batches and merges them in run order. What keeps that loop in
+SIMD (numba 0.68, LLVM; checked by counting ymm instructions in ``inspect_asm``): the state
+and the held terms in one flat array indexed at constant offsets (two arrays of run-time
+strides need more alias checks than LLVM allows), no array and no tuple index passed to an
+inlined helper (reference counts, a ``getitem`` call), no ``min`` (a call), and
+``error_model="numpy"`` (a division is not a branch to a ZeroDivisionError).
+
 Range guards: a substep counts the angles outside ``vmath.SINCOS_MAX`` and the stage offsets
 beyond ``plant.ROTATE_MAX``; if any, the block's sample is integrated again from its start
 by ``plant.rk4_step`` itself (guarded trig, ``math`` beyond the core's range), one lane at a
-time. A sample where some measured |ε| is beyond ``vmath.SINCOS_MAX`` runs the adaptive
+time (the extended plant: the angles of its four stages, redone by ``rk4_step_extended``).
+A sample where some measured |ε| is beyond ``vmath.SINCOS_MAX`` runs the adaptive
 controller lane by lane (``adaptive_step``, guarded). No value is silently wrong.
 
-What is laned: the ideal plant (``PlantExtensions`` off: no rotor lag, friction, stops or
-motor limits) with any sensors (encoders, noise, delay, rate estimators — per lane, once per
-sample) and every built-in controller kind (the adaptive one vectorised, the others stepped
-lane by lane). A run of the extended plant is not laned: ``engine.simulate_batch`` sends it
-to the scalar kernel (``kernels.batch``) and merges the results in run order.
+What is laned: every run — the ideal and the extended plant, with any sensors (encoders,
+noise, delay, rate estimators — per lane, once per sample) and every built-in controller
+kind (the adaptive one vectorised, the others stepped lane by lane).
 
-Agreement: bit for bit. The scalar loop takes its sin, cos and atan from the same ``vmath``
-functions (``rk4_step``, ``autopilot.thrust_and_pitch``, ``adaptive_step``); the vectorised
+Agreement: bit for bit. The scalar loop takes its sin, cos, tanh and atan from the same ``vmath``
+functions (``rk4_step``, ``extensions.derivatives``, ``autopilot.thrust_and_pitch``,
+``adaptive_step``); the vectorised
 loops repeat the scalar operations in the same order, branches as selects (numba does not
 contract them into FMAs without ``fastmath``, which is not used); the metrics are the same
 additions in the same order as ``tracking_metrics`` makes from the recorded series
