@@ -528,7 +528,7 @@ def report(out: dict) -> str:
                 f"controller+reference = {100 * case['controller_and_reference_share']:.0f}% "
                 f"of its time"
             )
-    for b in [out["batch"]] * ("batch" in out) + out.get("batch_realistic", []):
+    for b in ([out["batch"]] if "batch" in out else []) + out.get("batch_realistic", []):
         lines += batch_lines(b)
     lines += ["", "targets:"]
     for t in out["targets"]:
