@@ -53,6 +53,7 @@ bit-identical to its compiled form.
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -366,228 +367,259 @@ def _finish(acc, pend, j, n_rec, dt, out):
     out[13] = acc[j, 13] / (n_rec - 1)
 
 
-@njit(cache=True)
-def _block(first, kind, tables, timing, n_sig, series, status, samples, metrics):
-    """Runs first .. first + LANES − 1 (those < N) of a batch as one block of lanes.
+def _make_kernels(extended: bool):
+    """The lane kernels (``batch``, ``batch_serial``) of one plant: the extended model if
+    ``extended``, else Eq. 1. A constant of the closure, so each compiles only its plant's
+    code (a cold batch of the ideal plant does not compile the extended RK4); the cache keys
+    the closure on its value."""
 
-    Each sample: every live lane starts its sample (jumps, bounds, measurement, sensors);
-    the controller runs for all lanes at once (``adaptive_step_lanes``) when the kind has a
-    lane form and every |ε| is inside ``vmath.SINCOS_MAX``, else lane by lane through
-    ``controller_step``; every live lane then ends its sample (input and error checks,
-    recording, the held terms of the plant); the plant integrates all lanes together.
+    @njit(cache=True)
+    def block(first, kind, tables, timing, n_sig, series, status, samples, metrics):
+        """Runs first .. first + LANES − 1 (those < N) of a batch as one block of lanes.
 
-    The plant is the extended one (``extensions.rk4_step_extended`` on lanes) when the first
-    run's extensions are on, else Eq. 1: the engine sends ideal and extended runs in separate
-    batches. Extended runs add, per lane and as ``kernels._begin_sample`` / ``_advance`` do,
-    the joint stops after the jumps, the time-on-stop rule, the motor limits and rotor-lag
-    start (``command_rotors``) and the motor-clipping metric."""
-    N, n = tables.plants.shape[0], tables.references.shape[1]
-    n_ext = tables.extensions.shape[0]
-    extended = tables.extensions[0, _EXT_ON] != 0.0
-    keep = series.x.shape[0] == N
-    m = min(LANES, N - first)
-    dt, substeps, limits = timing.dt, timing.substeps, timing.limits
-    h = dt / substeps
-    # the state X (8, LANES) and, for the extended plant, the held terms H (commands, τ,
-    # plant, extensions) as views of one array (see _rk4_lanes_extended)
-    V = np.zeros((8 + _H_ROWS) * LANES)
-    X, H = V[: 8 * LANES].reshape((8, LANES)), V[8 * LANES :].reshape((_H_ROWS, LANES))
-    C, backup = np.zeros((6, LANES)), np.empty((8, LANES))
-    U, TAU, P = np.zeros((2, LANES)), np.zeros((3, LANES)), np.zeros((LANES, 7))
-    since = np.full((LANES, 2), -1)  # the sample each lane came onto each joint stop
-    Y, R = np.zeros((6, LANES)), np.zeros((6, LANES))
-    live = np.zeros(LANES, np.bool_)
-    live[:m] = True
-    n_state, n_par = tables.control_state.shape[1], tables.control_params.shape[1]
-    ST, CP = np.zeros((n_state, LANES)), np.zeros((n_par, LANES))
-    delays = np.zeros(m, np.int64)
-    sensing = np.zeros(m, np.bool_)
-    refs, dists = np.zeros(m, np.int64), np.zeros(m, np.int64)
-    acc, pend = np.zeros((LANES, 14)), np.zeros((LANES, 8))
-    sig = np.zeros((LANES, max(n_sig, 1)))  # the signals of the lanes' current sample
-    laned = kind == ADAPTIVE
-    W = np.zeros(LANE_ROWS * LANES if laned else 0)
-    for j in range(LANES):
-        i = first + min(j, m - 1)  # masked lanes compute on a copy of the last run
-        X[:6, j] = tables.x0[i]
-        H[_H_PLANT:_H_EXT, j] = tables.plants[i]
-        H[_H_EXT:, j] = tables.extensions[i % n_ext]
-        ST[:, j] = tables.control_state[i]
-        CP[:, j] = tables.control_params[i]
-        if laned:
-            for c in range(n_par):
-                W[(LANE_CP + c) * LANES + j] = CP[c, j]
-            for c in range(n_state):
-                W[(LANE_ST + c) * LANES + j] = ST[c, j]
-            limit = CP[_PITCH_LIMIT, j]  # inf (none): never used, and math.cos(inf) raises
-            W[LANE_COS * LANES + j] = math.cos(limit) if math.isfinite(limit) else 1.0
-        if j < m:
-            sens = tables.sensors[i % tables.sensors.shape[0]]
-            delays[j], sensing[j] = int(sens[_DELAY]), sens[_SENSORS_ON] != 0.0
-            refs[j], dists[j] = i % tables.references.shape[0], i % tables.jumps.shape[0]
-            P[j] = tables.plants[i]
-    est = np.zeros((m, _EST_SIZE))
-    line = np.zeros((m, delays.max() + 1, 6))
-    jumps, offsets, torques, references = (
-        tables.jumps,
-        tables.offsets,
-        tables.torques,
-        tables.references,
-    )
-    z, y, state, aux = np.empty(8), np.empty(6), np.empty(n_state), np.empty(3)
-    for k in range(n):
-        in_range = True
-        for j in range(m):
-            if not live[j]:
-                continue
-            i, d, q = first + j, dists[j], refs[j]
-            for c in range(8):
-                z[c] = X[c, j]
-            for r in range(jumps.shape[1]):
-                if jumps[d, r, _J_SAMPLE] == k:
-                    z[int(jumps[d, r, _J_STATE])] += jumps[d, r, _J_VALUE]
-            if extended:
-                apply_stops(z, tables.extensions[i % n_ext])
-            for c in range(8):
-                X[c, j] = z[c]
-            code = _state_status(z, limits)
-            if extended and code == COMPLETED:
-                code = _stop_status(z, k, tables.extensions[i % n_ext], limits, since[j])
-            if code == COMPLETED:
-                for c in range(6):
-                    y[c] = z[c]
-                for r in range(offsets.shape[1]):
-                    if offsets[d, r, _W_START] <= k < offsets[d, r, _W_END]:
-                        y[int(offsets[d, r, _W_AXIS])] += offsets[d, r, _W_VALUE]
-                if sensing[j]:
-                    s = i % tables.sensors.shape[0]
-                    sense(y, k, tables.sensors[s], tables.noise[i % tables.noise.shape[0]],
-                          est[j], line[j, : delays[j] + 1], dt)  # fmt: skip
-                for c in range(6):
-                    Y[c, j] = y[c]
-                    R[c, j] = references[q, k, c]
-                if laned:
-                    for c in range(6):
-                        W[(LANE_Y + c) * LANES + j] = Y[c, j]
-                        W[(LANE_R + c) * LANES + j] = R[c, j]
-                in_range = in_range and abs(y[0]) <= vmath.SINCOS_MAX
-                continue
-            status[i], samples[i] = code, k
-            _finish(acc, pend, j, k, dt, metrics[i])
-            live[j] = False
-        if laned and in_range:
-            adaptive_step_lanes(W, LANES)
-        for j in range(m):
-            if not live[j]:
-                continue
-            i, d = first + j, dists[j]
-            if laned and in_range:
-                for c in range(n_sig):
-                    sig[j, c] = W[(LANE_SIG + c) * LANES + j]
-                u1, u2 = W[LANE_OUT * LANES + j], W[(LANE_OUT + 1) * LANES + j]
-            else:
-                for c in range(6):
-                    y[c] = Y[c, j]
+        Each sample: every live lane starts its sample (jumps, bounds, measurement,
+        sensors); the controller runs for all lanes at once (``adaptive_step_lanes``) when
+        the kind has a lane form and every |ε| is inside ``vmath.SINCOS_MAX``, else lane by
+        lane through ``controller_step``; every live lane then ends its sample (input and
+        error checks, recording, the held terms of the plant); the plant integrates all
+        lanes together.
+
+        The plant is the extended one (``extensions.rk4_step_extended`` on lanes) if
+        ``extended`` (a constant of the closure: numba prunes the other plant's code), else
+        Eq. 1; every run of the batch is of that plant. Extended runs add, per lane and as
+        ``kernels._begin_sample`` / ``_advance`` do, the joint stops after the jumps, the
+        time-on-stop rule, the motor limits and rotor-lag start (``command_rotors``) and the
+        motor-clipping metric."""
+        N, n = tables.plants.shape[0], tables.references.shape[1]
+        n_ext = tables.extensions.shape[0]
+        keep = series.x.shape[0] == N
+        m = min(LANES, N - first)
+        dt, substeps, limits = timing.dt, timing.substeps, timing.limits
+        h = dt / substeps
+        # the state X (8, LANES) and, for the extended plant, the held terms H (commands, τ,
+        # plant, extensions) as views of one array (see _rk4_lanes_extended)
+        V = np.zeros((8 + _H_ROWS) * LANES)
+        X, H = V[: 8 * LANES].reshape((8, LANES)), V[8 * LANES :].reshape((_H_ROWS, LANES))
+        C, backup = np.zeros((6, LANES)), np.empty((8, LANES))
+        U, TAU, P = np.zeros((2, LANES)), np.zeros((3, LANES)), np.zeros((LANES, 7))
+        since = np.full((LANES, 2), -1)  # the sample each lane came onto each joint stop
+        Y, R = np.zeros((6, LANES)), np.zeros((6, LANES))
+        live = np.zeros(LANES, np.bool_)
+        live[:m] = True
+        n_state, n_par = tables.control_state.shape[1], tables.control_params.shape[1]
+        ST, CP = np.zeros((n_state, LANES)), np.zeros((n_par, LANES))
+        delays = np.zeros(m, np.int64)
+        sensing = np.zeros(m, np.bool_)
+        refs, dists = np.zeros(m, np.int64), np.zeros(m, np.int64)
+        acc, pend = np.zeros((LANES, 14)), np.zeros((LANES, 8))
+        sig = np.zeros((LANES, max(n_sig, 1)))  # the signals of the lanes' current sample
+        laned = kind == ADAPTIVE
+        W = np.zeros(LANE_ROWS * LANES if laned else 0)
+        for j in range(LANES):
+            i = first + min(j, m - 1)  # masked lanes compute on a copy of the last run
+            X[:6, j] = tables.x0[i]
+            H[_H_PLANT:_H_EXT, j] = tables.plants[i]
+            H[_H_EXT:, j] = tables.extensions[i % n_ext]
+            ST[:, j] = tables.control_state[i]
+            CP[:, j] = tables.control_params[i]
+            if laned:
+                for c in range(n_par):
+                    W[(LANE_CP + c) * LANES + j] = CP[c, j]
                 for c in range(n_state):
-                    state[c] = W[(LANE_ST + c) * LANES + j] if laned else ST[c, j]
-                u1, u2 = controller_step(kind, tables.control_params[i], state, y,
-                                         references[refs[j], k], sig[j])  # fmt: skip
-                for c in range(n_state):
-                    if laned:
-                        W[(LANE_ST + c) * LANES + j] = state[c]
-                    else:
-                        ST[c, j] = state[c]
-            if keep:  # as the scalar loop's controller, also at a sample that ends the run
-                for c in range(n_sig):
-                    series.signals[i, k, c] = sig[j, c]
-            if not (math.isfinite(u1) and math.isfinite(u2)):
-                code = NON_FINITE_CONTROL
-            else:
-                code = COMPLETED
-                bound = limits[_MAX_ERROR]
-                if abs(X[0, j] - R[0, j]) > bound:
-                    code = ROLL_ERROR
-                elif abs(X[1, j] - R[1, j]) > bound:
-                    code = YAW_ERROR
-                elif abs(X[2, j] - sig[j, 2]) > bound:
-                    code = PITCH_ERROR
-            if code == COMPLETED:
-                if extended:  # motor limits, rotor lag from the first command (kernels._advance)
-                    z[6], z[7] = X[6, j], X[7, j]
-                    ext = tables.extensions[i % n_ext]
-                    H[_H_CMD, j], H[_H_CMD + 1, j] = command_rotors(z, k, u1, u2, ext, aux)
-                    X[6, j], X[7, j] = z[6], z[7]
-                else:
-                    aux[0], aux[1], aux[2] = 0.5 * (u1 + u2), 0.5 * (u1 - u2), 0.0
-                _accumulate(acc, pend, j, k, dt, X[0, j] - R[0, j], X[1, j] - R[1, j],
-                            X[2, j] - sig[j, 2], sig[j, 0], sig[j, 1], u2, sig[j, 3],
-                            aux[2])  # fmt: skip
-                if keep:
-                    for c in range(6):
-                        series.x[i, k, c] = X[c, j]
-                        series.aux[i, k, c] = Y[c, j]
-                    series.u[i, k, 0], series.u[i, k, 1] = u1, u2
-                    for c in range(3):
-                        series.aux[i, k, _ROTORS + c] = aux[c]
-                U[0, j], U[1, j] = u1, u2
-                t0 = t1 = t2 = 0.0
-                for r in range(torques.shape[1]):
-                    if torques[d, r, _W_START] <= k < torques[d, r, _W_END]:
-                        axis, value = int(torques[d, r, _W_AXIS]), torques[d, r, _W_VALUE]
-                        if axis == 0:
-                            t0 += value
-                        elif axis == 1:
-                            t1 += value
-                        else:
-                            t2 += value
-                C[0, j], C[1, j], C[2, j] = P[j, GRAVITY], P[j, ROLL_GAIN] * u1, P[j, YAW_GAIN] * u1
-                C[3, j], C[4, j] = t0 * P[j, INV_J_EPS], t1 * P[j, INV_J_PSI]
-                C[5, j] = P[j, PITCH_GAIN] * u2 + t2 * P[j, INV_J_THETA]
-                TAU[0, j], TAU[1, j], TAU[2, j] = t0, t1, t2
-                H[_H_TAU, j], H[_H_TAU + 1, j], H[_H_TAU + 2, j] = t0, t1, t2
-                if k < n - 1:
+                    W[(LANE_ST + c) * LANES + j] = ST[c, j]
+                limit = CP[_PITCH_LIMIT, j]  # inf (none): never used, and math.cos(inf) raises
+                W[LANE_COS * LANES + j] = math.cos(limit) if math.isfinite(limit) else 1.0
+            if j < m:
+                sens = tables.sensors[i % tables.sensors.shape[0]]
+                delays[j], sensing[j] = int(sens[_DELAY]), sens[_SENSORS_ON] != 0.0
+                refs[j], dists[j] = i % tables.references.shape[0], i % tables.jumps.shape[0]
+                P[j] = tables.plants[i]
+        est = np.zeros((m, _EST_SIZE))
+        line = np.zeros((m, delays.max() + 1, 6))
+        jumps, offsets, torques, references = (
+            tables.jumps,
+            tables.offsets,
+            tables.torques,
+            tables.references,
+        )
+        z, y, state, aux = np.empty(8), np.empty(6), np.empty(n_state), np.empty(3)
+        for k in range(n):
+            in_range = True
+            for j in range(m):
+                if not live[j]:
                     continue
-                code, stop = COMPLETED, n
-            else:
-                stop = k
-            status[i], samples[i] = code, stop
-            _finish(acc, pend, j, stop, dt, metrics[i])
-            live[j] = False
-        if k < n - 1 and live.any():
-            for j in range(LANES):
-                if not live[j]:  # a masked lane: a benign state, nothing recorded
-                    X[:, j] = 0.0
-                    C[:, j] = 0.0
-                    H[:_H_PLANT, j] = 0.0
-            if extended:
-                _integrate_extended(V, X, H, h, substeps, backup, live)
-            else:
-                _integrate(X, C, U, TAU, P, h, substeps, backup)
+                i, d, q = first + j, dists[j], refs[j]
+                for c in range(8):
+                    z[c] = X[c, j]
+                for r in range(jumps.shape[1]):
+                    if jumps[d, r, _J_SAMPLE] == k:
+                        z[int(jumps[d, r, _J_STATE])] += jumps[d, r, _J_VALUE]
+                if extended:
+                    apply_stops(z, tables.extensions[i % n_ext])
+                for c in range(8):
+                    X[c, j] = z[c]
+                code = _state_status(z, limits)
+                if extended and code == COMPLETED:
+                    code = _stop_status(z, k, tables.extensions[i % n_ext], limits, since[j])
+                if code == COMPLETED:
+                    for c in range(6):
+                        y[c] = z[c]
+                    for r in range(offsets.shape[1]):
+                        if offsets[d, r, _W_START] <= k < offsets[d, r, _W_END]:
+                            y[int(offsets[d, r, _W_AXIS])] += offsets[d, r, _W_VALUE]
+                    if sensing[j]:
+                        s = i % tables.sensors.shape[0]
+                        sense(y, k, tables.sensors[s], tables.noise[i % tables.noise.shape[0]],
+                              est[j], line[j, : delays[j] + 1], dt)  # fmt: skip
+                    for c in range(6):
+                        Y[c, j] = y[c]
+                        R[c, j] = references[q, k, c]
+                    if laned:
+                        for c in range(6):
+                            W[(LANE_Y + c) * LANES + j] = Y[c, j]
+                            W[(LANE_R + c) * LANES + j] = R[c, j]
+                    in_range = in_range and abs(y[0]) <= vmath.SINCOS_MAX
+                    continue
+                status[i], samples[i] = code, k
+                _finish(acc, pend, j, k, dt, metrics[i])
+                live[j] = False
+            if laned and in_range:
+                adaptive_step_lanes(W, LANES)
+            for j in range(m):
+                if not live[j]:
+                    continue
+                i, d = first + j, dists[j]
+                if laned and in_range:
+                    for c in range(n_sig):
+                        sig[j, c] = W[(LANE_SIG + c) * LANES + j]
+                    u1, u2 = W[LANE_OUT * LANES + j], W[(LANE_OUT + 1) * LANES + j]
+                else:
+                    for c in range(6):
+                        y[c] = Y[c, j]
+                    for c in range(n_state):
+                        state[c] = W[(LANE_ST + c) * LANES + j] if laned else ST[c, j]
+                    u1, u2 = controller_step(kind, tables.control_params[i], state, y,
+                                             references[refs[j], k], sig[j])  # fmt: skip
+                    for c in range(n_state):
+                        if laned:
+                            W[(LANE_ST + c) * LANES + j] = state[c]
+                        else:
+                            ST[c, j] = state[c]
+                if keep:  # as the scalar loop's controller, also at a sample that ends the run
+                    for c in range(n_sig):
+                        series.signals[i, k, c] = sig[j, c]
+                if not (math.isfinite(u1) and math.isfinite(u2)):
+                    code = NON_FINITE_CONTROL
+                else:
+                    code = COMPLETED
+                    bound = limits[_MAX_ERROR]
+                    if abs(X[0, j] - R[0, j]) > bound:
+                        code = ROLL_ERROR
+                    elif abs(X[1, j] - R[1, j]) > bound:
+                        code = YAW_ERROR
+                    elif abs(X[2, j] - sig[j, 2]) > bound:
+                        code = PITCH_ERROR
+                if code == COMPLETED:
+                    if (
+                        extended
+                    ):  # motor limits, rotor lag from the first command (kernels._advance)
+                        z[6], z[7] = X[6, j], X[7, j]
+                        ext = tables.extensions[i % n_ext]
+                        H[_H_CMD, j], H[_H_CMD + 1, j] = command_rotors(z, k, u1, u2, ext, aux)
+                        X[6, j], X[7, j] = z[6], z[7]
+                    else:
+                        aux[0], aux[1], aux[2] = 0.5 * (u1 + u2), 0.5 * (u1 - u2), 0.0
+                    _accumulate(acc, pend, j, k, dt, X[0, j] - R[0, j], X[1, j] - R[1, j],
+                                X[2, j] - sig[j, 2], sig[j, 0], sig[j, 1], u2, sig[j, 3],
+                                aux[2])  # fmt: skip
+                    if keep:
+                        for c in range(6):
+                            series.x[i, k, c] = X[c, j]
+                            series.aux[i, k, c] = Y[c, j]
+                        series.u[i, k, 0], series.u[i, k, 1] = u1, u2
+                        for c in range(3):
+                            series.aux[i, k, _ROTORS + c] = aux[c]
+                    U[0, j], U[1, j] = u1, u2
+                    t0 = t1 = t2 = 0.0
+                    for r in range(torques.shape[1]):
+                        if torques[d, r, _W_START] <= k < torques[d, r, _W_END]:
+                            axis, value = int(torques[d, r, _W_AXIS]), torques[d, r, _W_VALUE]
+                            if axis == 0:
+                                t0 += value
+                            elif axis == 1:
+                                t1 += value
+                            else:
+                                t2 += value
+                    C[0, j], C[1, j], C[2, j] = (
+                        P[j, GRAVITY],
+                        P[j, ROLL_GAIN] * u1,
+                        P[j, YAW_GAIN] * u1,
+                    )
+                    C[3, j], C[4, j] = t0 * P[j, INV_J_EPS], t1 * P[j, INV_J_PSI]
+                    C[5, j] = P[j, PITCH_GAIN] * u2 + t2 * P[j, INV_J_THETA]
+                    TAU[0, j], TAU[1, j], TAU[2, j] = t0, t1, t2
+                    H[_H_TAU, j], H[_H_TAU + 1, j], H[_H_TAU + 2, j] = t0, t1, t2
+                    if k < n - 1:
+                        continue
+                    code, stop = COMPLETED, n
+                else:
+                    stop = k
+                status[i], samples[i] = code, stop
+                _finish(acc, pend, j, stop, dt, metrics[i])
+                live[j] = False
+            if k < n - 1 and live.any():
+                for j in range(LANES):
+                    if not live[j]:  # a masked lane: a benign state, nothing recorded
+                        X[:, j] = 0.0
+                        C[:, j] = 0.0
+                        H[:_H_PLANT, j] = 0.0
+                if extended:
+                    _integrate_extended(V, X, H, h, substeps, backup, live)
+                else:
+                    _integrate(X, C, U, TAU, P, h, substeps, backup)
+
+    @njit(cache=True)
+    def run_blocks(chunk, chunks, kind, tables, timing, n_sig, series, status, samples, metrics):
+        """Blocks chunk, chunk + chunks, … of a batch."""
+        N = tables.plants.shape[0]
+        for b in range(chunk, (N + LANES - 1) // LANES, chunks):
+            block(b * LANES, kind, tables, timing, n_sig, series, status, samples, metrics)
+
+    @njit(cache=True, parallel=True)
+    def batch(kind, tables, timing, n_sig, series, chunks):
+        """``batch`` of this plant."""
+        status, samples, metrics = _batch_results(tables.plants.shape[0])
+        blocks = (tables.plants.shape[0] + LANES - 1) // LANES
+        chunks = max(1, min(blocks, chunks))
+        for c in prange(chunks):
+            run_blocks(c, chunks, kind, tables, timing, n_sig, series, status, samples, metrics)
+        return status, samples, metrics
+
+    @njit(cache=True)
+    def batch_serial(kind, tables, timing, n_sig, series, chunks):
+        """``batch_serial`` of this plant."""
+        status, samples, metrics = _batch_results(tables.plants.shape[0])
+        run_blocks(0, 1, kind, tables, timing, n_sig, series, status, samples, metrics)
+        return status, samples, metrics
+
+    return batch, batch_serial
 
 
-@njit(cache=True)
-def _run_blocks(chunk, chunks, kind, tables, timing, n_sig, series, status, samples, metrics):
-    """Blocks chunk, chunk + chunks, … of a batch."""
-    N = tables.plants.shape[0]
-    for b in range(chunk, (N + LANES - 1) // LANES, chunks):
-        _block(b * LANES, kind, tables, timing, n_sig, series, status, samples, metrics)
+_kernels_of = functools.cache(_make_kernels)
 
 
-@njit(cache=True, parallel=True)
+def _extended(tables) -> bool:
+    """Whether the batch is of the extended plant (the engine never mixes the two)."""
+    return bool(tables.extensions[0, _EXT_ON] != 0.0)
+
+
 def batch(kind, tables, timing, n_sig, series, chunks):
     """``kernels.batch`` on lanes: blocks of LANES runs dealt to ``chunks`` parallel chunks;
-    returns (status (N,), samples (N,), metrics (N, M))."""
-    status, samples, metrics = _batch_results(tables.plants.shape[0])
-    blocks = (tables.plants.shape[0] + LANES - 1) // LANES
-    chunks = max(1, min(blocks, chunks))
-    for c in prange(chunks):
-        _run_blocks(c, chunks, kind, tables, timing, n_sig, series, status, samples, metrics)
-    return status, samples, metrics
+    returns (status (N,), samples (N,), metrics (N, M)). Every run must be of one plant,
+    ideal or extended (``engine.simulate_batch`` splits a mixed batch)."""
+    return _kernels_of(_extended(tables))[0](kind, tables, timing, n_sig, series, chunks)
 
 
-@njit(cache=True)
 def batch_serial(kind, tables, timing, n_sig, series, chunks):
     """``batch`` on one thread (same results)."""
-    status, samples, metrics = _batch_results(tables.plants.shape[0])
-    _run_blocks(0, 1, kind, tables, timing, n_sig, series, status, samples, metrics)
-    return status, samples, metrics
+    return _kernels_of(_extended(tables))[1](kind, tables, timing, n_sig, series, chunks)
