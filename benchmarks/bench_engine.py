@@ -140,12 +140,19 @@ PRESETS['nominal'].run()
 t2 = time.perf_counter()
 PRESETS['nominal'].run()
 t3 = time.perf_counter()
-print(json.dumps({"import": t1 - t0, "first_run": t2 - t1, "second_run": t3 - t2}))
+from heli3dof.sim import engine
+s = PRESETS['nominal']
+engine.simulate_batch([s.plant] * 8, s.controller, s.reference, duration=s.duration,
+                      fs=s.fs, substeps=s.substeps, parallel=True)
+t4 = time.perf_counter()
+print(json.dumps({"import": t1 - t0, "first_run": t2 - t1, "second_run": t3 - t2,
+                  "first_batch": t4 - t3}))
 """
 
 
 def cold_compile() -> dict:
-    """First nominal run in a fresh interpreter with an empty numba cache (true compile)."""
+    """First nominal run in a fresh interpreter with an empty numba cache (true compile), a
+    second run, then the first threaded lane batch of 8 nominal runs (its own compile)."""
     with tempfile.TemporaryDirectory(prefix="heli3dof-numba-cache-") as cache:
         env = dict(os.environ, NUMBA_CACHE_DIR=cache)
         out = subprocess.run(
@@ -477,7 +484,8 @@ def report(out: dict) -> str:
         lines.append(
             f"cold compile (fresh interpreter, empty NUMBA_CACHE_DIR): first run "
             f"{fmt_t(c['first_run']).strip()}, next run {fmt_t(c['second_run']).strip()}, "
-            f"import {fmt_t(c['import']).strip()}"
+            f"import {fmt_t(c['import']).strip()}; then the first threaded lane batch (8 runs) "
+            f"{fmt_t(c['first_batch']).strip()}"
         )
     lines += [
         f"engine paths (run / simulate / _loop) give identical trajectories: "
