@@ -132,6 +132,16 @@ def _copy2(dst, src):
 
 
 @njit(cache=True, inline="always")
+def hold_terms(C, P, j, u1, u2, t0, t1, t2):
+    """The terms ``plant.rk4_step`` holds over a sample, into lane j of C (6, LANES) (see
+    ``_rk4_lanes``), from the lane's plant P[j] (``params.VECTOR``), inputs u1, u2 [N] and
+    torques t0, t1, t2 [N m]: the same products as ``rk4_step``."""
+    C[0, j], C[1, j], C[2, j] = P[j, GRAVITY], P[j, ROLL_GAIN] * u1, P[j, YAW_GAIN] * u1
+    C[3, j], C[4, j] = t0 * P[j, INV_J_EPS], t1 * P[j, INV_J_PSI]
+    C[5, j] = P[j, PITCH_GAIN] * u2 + t2 * P[j, INV_J_THETA]
+
+
+@njit(cache=True, inline="always")
 def _bad(angle, d):
     """1 if the core sin/cos at ``angle`` or the rotation by ``d`` is outside its range."""
     return 1 if abs(angle) > vmath.SINCOS_MAX or abs(d) > ROTATE_MAX else 0
@@ -571,13 +581,7 @@ def _make_blocks(kind: int, extended: bool):
                                 t1 += value
                             else:
                                 t2 += value
-                    C[0, j], C[1, j], C[2, j] = (
-                        P[j, GRAVITY],
-                        P[j, ROLL_GAIN] * u1,
-                        P[j, YAW_GAIN] * u1,
-                    )
-                    C[3, j], C[4, j] = t0 * P[j, INV_J_EPS], t1 * P[j, INV_J_PSI]
-                    C[5, j] = P[j, PITCH_GAIN] * u2 + t2 * P[j, INV_J_THETA]
+                    hold_terms(C, P, j, u1, u2, t0, t1, t2)
                     TAU[0, j], TAU[1, j], TAU[2, j] = t0, t1, t2
                     H[_H_TAU, j], H[_H_TAU + 1, j], H[_H_TAU + 2, j] = t0, t1, t2
                     if k < n - 1:

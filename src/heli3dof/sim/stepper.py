@@ -39,19 +39,10 @@ from numpy.lib.stride_tricks import as_strided
 from ..errors import ConfigError
 from ..jit import njit
 from ..model.extensions import VECTOR as EXTENSIONS
-from ..model.params import (
-    GRAVITY,
-    INV_J_EPS,
-    INV_J_PSI,
-    INV_J_THETA,
-    PITCH_GAIN,
-    ROLL_GAIN,
-    YAW_GAIN,
-)
 from ..model.sensors import ESTIMATOR, sense, sensor_buffers
 from . import checks, kernels
 from .kernels import _ROTORS, AUX_SIZE, Disturbance, PlantArgs, Record, Timing, _torques
-from .lanes import LANES, _integrate
+from .lanes import LANES, _integrate, hold_terms
 from .status import COMPLETED, Status
 
 #: Width of the record's signal rows: v1, v2, θ*, saturation (``_end_sample`` reads θ*).
@@ -250,12 +241,9 @@ def hold(i, j, u1, u2, theta_star, tables, plants, timing, lanes):
         lanes.X[c, j] = z[c]
     for c in range(P.shape[1]):
         P[j, c] = tables.plants[row, c]
-    p = P[j]
     lanes.U[0, j], lanes.U[1, j] = u1, u2
     lanes.TAU[0, j], lanes.TAU[1, j], lanes.TAU[2, j] = tau[0], tau[1], tau[2]
-    C[0, j], C[1, j], C[2, j] = p[GRAVITY], p[ROLL_GAIN] * u1, p[YAW_GAIN] * u1
-    C[3, j], C[4, j] = tau[0] * p[INV_J_EPS], tau[1] * p[INV_J_PSI]
-    C[5, j] = p[PITCH_GAIN] * u2 + tau[2] * p[INV_J_THETA]
+    hold_terms(C, P, j, u1, u2, tau[0], tau[1], tau[2])
     lanes.on[j] = True
     return COMPLETED
 
