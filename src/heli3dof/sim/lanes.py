@@ -1,11 +1,11 @@
 """The lane batch kernel: blocks of ``LANES`` runs advanced together in SIMD lanes.
 
 A block holds ``LANES`` runs as a structure of arrays (one row of ``LANES`` per quantity).
-At each sample k: every live lane starts its sample as ``kernels.loop`` does (state jumps,
+At each sample k: every live lane starts its sample as ``kernels.loop_for`` does (state jumps,
 bounds check, measurement with offsets, then the sensor model); the controller runs — for
 the adaptive kind, the paper's, in one loop over all lanes (``adaptive_step_lanes``, which
 LLVM vectorises), for the other kinds lane by lane through the scalar path's own
-``controller_step``; every live lane ends its sample (input and tracking-error checks, the
+``dispatch.kind_step``; every live lane ends its sample (input and tracking-error checks, the
 metric sums, the series if kept, the held terms of Eq. 1); then the RK4 substeps run as one
 loop over the lanes, which LLVM vectorises: the arithmetic of ``plant.rk4_step`` with sin
 and cos from ``vmath.sincos_core`` and ``plant.rotate_small`` (no libm call, no branch). A
@@ -46,7 +46,7 @@ loops repeat the scalar operations in the same order, branches as selects (numba
 contract them into FMAs without ``fastmath``, which is not used); the metrics are the same
 additions in the same order as ``tracking_metrics`` makes from the recorded series
 (accumulated sample by sample, so the series are written only when kept). So every run of a
-lane batch equals the same run of ``kernels.batch`` and of ``engine.simulate``
+lane batch equals the same run of ``kernels.batch_for`` and of ``engine.simulate``
 (``tests/test_lanes.py``). With ``NUMBA_DISABLE_JIT=1`` the kernel runs as plain Python,
 bit-identical to its compiled form.
 """
@@ -411,7 +411,7 @@ def _make_blocks(kind: int, extended: bool):
         Each sample: every live lane starts its sample (jumps, bounds, measurement,
         sensors); the controller runs for all lanes at once (``adaptive_step_lanes``) when
         the kind has a lane form and every |ε| is inside ``vmath.SINCOS_MAX``, else lane by
-        lane through ``controller_step``; every live lane then ends its sample (input and
+        lane through ``dispatch.kind_step``; every live lane then ends its sample (input and
         error checks, recording, the held terms of the plant); the plant integrates all
         lanes together.
 
