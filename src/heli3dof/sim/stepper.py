@@ -163,12 +163,10 @@ def _record(i, plants, theta_star):
 def _measure_next(i, tables, plants, timing):
     """Plant i, integrated over its sample k, reaches k + 1: its bounds and measurement there;
     returns the status."""
-    _, disturbance, _, sens, noise = _rows(i, tables)
+    plant, disturbance, _, sens, noise = _rows(i, tables)
     k = plants.k[i] + 1
     plants.k[i] = k
     z, y = plants.z[i], plants.y[i]
-    plant = PlantArgs(tables.plants[i % tables.plants.shape[0]],
-                      tables.extensions[i % tables.extensions.shape[0]])  # fmt: skip
     status = _begin_sample(z, k, disturbance, plant, timing.limits, y, plants.since[i])
     if status == COMPLETED:
         sense(y, k, sens, noise, plants.est[i], plants.line[i], timing.dt)
