@@ -1,19 +1,27 @@
-"""numba's ``njit`` and ``prange`` for heli3dof's kernels, with the on-disk cache kept per
-version of the package's source.
+"""numba's ``njit`` and ``prange`` for heli3dof's kernels, with an on-disk cache keyed by the
+contents of the compiled code.
 
 numba invalidates a cached function only when its own file changes, not when a compiled
-function it calls (in another file) does; a stale kernel would then run silently. Unless the
-user chose ``NUMBA_CACHE_DIR``, the cache lives in a folder named by a fingerprint of every
-source file (path, size, mtime), so any edit starts a fresh cache. Importing this module only
-sets numba's cache folder; ``prune_stale_caches`` (called by the engine before its first
-run) removes the folders of earlier source versions.
+function it calls (in another file) does; a stale kernel would then run silently. So heli3dof's
+functions are cached in a folder named by a digest of the *compiled modules*: every module
+that defines compiled code, and the modules those import at their top level, transitively
+(their constants are frozen into the kernels). An edit anywhere else (``report/``, ``cli.py``,
+a study, a docstring outside those modules) recompiles nothing; an edit to one of them starts a
+fresh folder. The folder lives in a user cache (``HELI3DOF_CACHE_DIR``, else
+``$XDG_CACHE_HOME/heli3dof``, else ``~/.cache/heli3dof``), outside the installed package, so a
+reinstall of the same source, another checkout of it or a switch back to a branch finds its
+kernels again; ``prune_stale_caches`` (called by the engine before its first run) keeps the
+``KEEP`` most recently used folders. Setting ``NUMBA_CACHE_DIR`` turns all this off: numba's
+own folder is used as given.
 """
 
 from __future__ import annotations
 
 import contextlib
+import functools
 import hashlib
 import os
+import re
 import shutil
 import sys
 import tempfile
@@ -21,36 +29,149 @@ from pathlib import Path
 
 import numba
 from numba import njit, prange
-from numba.core import event
+from numba.core import caching, event
 
-_ROOT = Path(__file__).parent
+_ROOT = Path(__file__).resolve().parent
 _PRUNED = False
+#: How many cache folders (source versions of the compiled modules) are kept.
+KEEP = 4
+_COMPILED = re.compile(r"@njit|njit\(|@overload|register_jitable|prange\(")
 
 
-def _cache_folder() -> Path:
-    digest = hashlib.sha1()
-    for path in sorted(_ROOT.rglob("*.py")):
-        st = path.stat()
-        digest.update(f"{path.relative_to(_ROOT)}:{st.st_size}:{st.st_mtime_ns};".encode())
-    base = _ROOT / "__pycache__" if os.access(_ROOT, os.W_OK) else Path(tempfile.gettempdir())
-    return base / f"heli3dof-numba-{digest.hexdigest()[:16]}"
+def _module_name(path: Path, root: Path) -> str:
+    parts = path.relative_to(root).with_suffix("").parts
+    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+
+
+_IMPORT = re.compile(r"^from[ \t]+(\.*)([\w.]*)[ \t]+import[ \t]+(\([^)]*\)|[^\n]*)", re.M)
+
+
+def _top_level_imports(path: Path, name: str, modules: dict[str, Path]) -> set[str]:
+    """The modules of ``modules`` that ``path`` imports at its top level (``from … import``
+    at column 0; package ``__init__`` files excluded: they re-export, they hold no kernel
+    constants)."""
+    package = name if path.name == "__init__.py" else name.rpartition(".")[0]
+    found = set()
+    for dots, module, names in _IMPORT.findall(path.read_text()):
+        if dots:
+            base = package.split(".") if package else []
+            target = ".".join([*base[: len(base) - len(dots) + 1], *([module] if module else [])])
+        else:
+            target = module.removeprefix("heli3dof").lstrip(".")
+        words = re.findall(r"\w+", names.split("#")[0] if "(" not in names else names)
+        candidates = [target, *(f"{target}.{w}".lstrip(".") for w in words)]
+        found.update(c for c in candidates if c in modules and modules[c].name != "__init__.py")
+    return found
+
+
+def compiled_modules(root: Path = _ROOT) -> list[Path]:
+    """The source files whose contents key the kernel cache: those that define compiled code
+    (``njit``, ``overload``, ``prange``) and, transitively, what they import at top level."""
+    modules = {_module_name(p, root): p for p in sorted(root.rglob("*.py"))}
+    todo = [n for n, p in modules.items() if p != root / "jit.py" and _COMPILED.search(p.read_text())]
+    keyed: set[str] = set()
+    while todo:
+        name = todo.pop()
+        if name not in keyed:
+            keyed.add(name)
+            todo.extend(_top_level_imports(modules[name], name, modules) - keyed)
+    return sorted(modules[n] for n in keyed)
+
+
+def cache_key(root: Path = _ROOT) -> str:
+    """Digest of the compiled modules' paths and contents and of numba's version."""
+    digest = hashlib.sha256(numba.__version__.encode())
+    for path in compiled_modules(root):
+        digest.update(f"{path.relative_to(root).as_posix()}\0".encode())
+        digest.update(hashlib.sha256(path.read_bytes()).digest())
+    return digest.hexdigest()[:16]
+
+
+def _cache_base() -> Path:
+    chosen = os.environ.get("HELI3DOF_CACHE_DIR")
+    if chosen:
+        return Path(chosen)
+    xdg = os.environ.get("XDG_CACHE_HOME")
+    base = Path(xdg) if xdg else Path.home() / ".cache"
+    with contextlib.suppress(OSError):
+        (base / "heli3dof").mkdir(parents=True, exist_ok=True)
+        if os.access(base / "heli3dof", os.W_OK):
+            return base / "heli3dof"
+    return Path(tempfile.gettempdir()) / f"heli3dof-{os.getuid() if hasattr(os, 'getuid') else 0}"
+
+
+@functools.cache
+def cache_folder() -> Path:
+    """The folder of this source version's kernels (``numba-<cache_key>`` in the cache)."""
+    return _cache_base() / f"numba-{cache_key()}"
 
 
 _OWN_CACHE = not os.environ.get("NUMBA_CACHE_DIR")
+
+
+class _KeyedLocator(caching._SourceFileBackedLocatorMixin, caching._CacheLocator):
+    """numba cache locator for heli3dof's own functions: ``cache_folder()/<package folder>``,
+    the same wherever the package is installed or checked out."""
+
+    def __init__(self, py_func, py_file):
+        self._py_file = py_file
+        self._lineno = py_func.__code__.co_firstlineno
+        folder = Path(py_file).resolve().parent.relative_to(_ROOT)
+        self._cache_path = str(cache_folder() / folder)
+
+    def get_cache_path(self):
+        return self._cache_path
+
+    @classmethod
+    def from_function(cls, py_func, py_file):
+        if not _OWN_CACHE or not Path(py_file).resolve().is_relative_to(_ROOT):
+            return None
+        return super().from_function(py_func, py_file)
+
+
 if _OWN_CACHE:
-    numba.config.CACHE_DIR = str(_cache_folder())
+    caching.CacheImpl._locator_classes.insert(0, _KeyedLocator)
 
 
-def prune_stale_caches() -> None:
-    """Remove the cache folders of earlier source versions (once per process)."""
+def prune_stale_caches(keep: int = KEEP) -> None:
+    """Mark this version's cache folder as used and remove all but the ``keep`` most recently
+    used ones (once per process)."""
     global _PRUNED
     if _PRUNED or not _OWN_CACHE:
         return
     _PRUNED = True
-    current = Path(numba.config.CACHE_DIR)
-    for stale in current.parent.glob("heli3dof-numba-*"):
+    current = cache_folder()
+    with contextlib.suppress(OSError):
+        current.mkdir(parents=True, exist_ok=True)
+        os.utime(current)
+    folders = sorted(current.parent.glob("numba-*"), key=_used, reverse=True)
+    for stale in folders[keep:]:
         if stale != current:
             shutil.rmtree(stale, ignore_errors=True)
+
+
+def _used(folder: Path) -> float:
+    try:
+        return folder.stat().st_mtime
+    except OSError:
+        return 0.0
+
+
+def specialised(*constants):
+    """Decorator (under ``njit``) for a closure made once per value of ``constants``: renames
+    it after them. numba names compiled symbols by qualified name, argument types and a
+    per-process counter, so two closures of one name and signature compiled in different
+    processes can get the same symbol; a process that loads both from the disk cache then
+    links one to the other's code or environment (a crash, ``'descr' is NULL``, or silently
+    the wrong kernel). A name per specialisation keeps them apart."""
+    tag = "_".join(str(int(c)) for c in constants)
+
+    def rename(func):
+        func.__name__ = f"{func.__name__}_{tag}"
+        func.__qualname__ = f"{func.__qualname__}_{tag}"
+        return func
+
+    return rename
 
 
 #: What the first compile of a command costs, roughly [s] (a cold ``heli3dof run nominal`` on
@@ -87,4 +208,5 @@ def compile_notice(stream=None, seconds: float = COMPILE_SECONDS):
         yield
 
 
-__all__ = ["compile_notice", "njit", "prange", "prune_stale_caches"]
+__all__ = ["cache_folder", "cache_key", "compile_notice", "compiled_modules", "njit", "prange",
+           "prune_stale_caches", "specialised"]

@@ -4,7 +4,7 @@
 from numba.core import types
 from numba.extending import overload
 
-from ..jit import njit
+from ..jit import njit, specialised
 from .adaptive import adaptive_step
 from .adaptive_lab import adaptive_lab_step
 from .kinds import Kind
@@ -47,6 +47,7 @@ def _kind_step(kind, params, state, y, r, signals):
     if isinstance(kind, types.IntegerLiteral):
         step = STEPS[kind.literal_value]
 
+        @specialised(kind.literal_value)
         def constant(kind, params, state, y, r, signals):
             return step(params, state, y, r, signals)
 

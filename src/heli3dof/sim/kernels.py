@@ -28,7 +28,7 @@ from numba.extending import overload
 
 from ..controllers.base import check_step
 from ..controllers.dispatch import check_kind, kind_step
-from ..jit import njit, prange
+from ..jit import njit, prange, specialised
 from ..layout import Layout
 from ..model.disturbances import JUMP, WINDOW
 from ..model.extensions import VECTOR as EXTENSIONS
@@ -332,6 +332,7 @@ def _make_loop(kind: int, extended: bool):
     controller, not all of them). The cache keys the closure on their values."""
 
     @njit(cache=True)
+    @specialised(kind, extended)
     def loop(plant, control, x0, ref, disturbance, sensing, timing, record):
         """Run one closed loop of a built-in controller (``control.state`` is updated in
         place); fills ``record`` and returns (status, samples recorded)."""
@@ -416,6 +417,7 @@ def _kind_loop(kind, extended, plant, control, x0, ref, disturbance, sensing, ti
         raise TypingError("kind_loop needs a constant kind and extended flag")
     loop = _loop_of(kind.literal_value, extended.literal_value)
 
+    @specialised(kind.literal_value, extended.literal_value)
     def impl(kind, extended, plant, control, x0, ref, disturbance, sensing, timing, record):
         return loop(plant, control, x0, ref, disturbance, sensing, timing, record)
 
@@ -456,6 +458,7 @@ def _make_batch(kind: int, extended: bool):
     serves them in every process."""
 
     @njit(cache=True, parallel=True)
+    @specialised(kind, extended)
     def batch(tables, timing, n_sig, series, chunks):
         """Runs i = 0..N-1 of ``tables`` dealt to ``chunks`` parallel chunks (each with its
         own scratch series); returns (status (N,), samples (N,), metrics (N, M)). ``series``
@@ -468,6 +471,7 @@ def _make_batch(kind: int, extended: bool):
         return status, samples, metrics
 
     @njit(cache=True)
+    @specialised(kind, extended)
     def batch_serial(tables, timing, n_sig, series, chunks):
         """``batch`` on one thread: the same results."""
         status, samples, metrics = _batch_results(tables.plants.shape[0])

@@ -76,7 +76,7 @@ from ..controllers.adaptive import (
 )
 from ..controllers.autopilot import _PITCH_LIMIT
 from ..controllers.dispatch import ADAPTIVE, check_kind, kind_step
-from ..jit import njit, prange
+from ..jit import njit, prange, specialised
 from ..model.extensions import VECTOR as EXTENSIONS
 from ..model.extensions import apply_stops, command_rotors, friction, rk4_step_extended, stop
 from ..model.params import (
@@ -405,6 +405,7 @@ def _make_blocks(kind: int, extended: bool):
     ``batch_serial`` (``_make_batch``), whose disk cache holds them."""
 
     @njit
+    @specialised(kind, extended)
     def block(first, tables, timing, n_sig, series, status, samples, metrics):
         """Runs first .. first + LANES − 1 (those < N) of a batch as one block of lanes.
 
@@ -604,6 +605,7 @@ def _make_blocks(kind: int, extended: bool):
                     _integrate(X, C, U, TAU, P, h, substeps, backup)
 
     @njit
+    @specialised(kind, extended)
     def run_blocks(chunk, chunks, tables, timing, n_sig, series, status, samples, metrics):
         """Blocks chunk, chunk + chunks, … of a batch."""
         N = tables.plants.shape[0]
@@ -633,6 +635,7 @@ def _blocks(kind, extended, chunk, chunks, tables, timing, n_sig, series, status
         raise TypingError("blocks needs a constant kind and plant")
     run_blocks = _blocks_of(kind.literal_value, extended.literal_value)
 
+    @specialised(kind.literal_value, extended.literal_value)
     def impl(kind, extended, chunk, chunks, tables, timing, n_sig, series, status, samples,
              metrics):  # fmt: skip
         run_blocks(chunk, chunks, tables, timing, n_sig, series, status, samples, metrics)
@@ -646,6 +649,7 @@ def _make_batch(kind: int, extended: bool):
     process."""
 
     @njit(cache=True, parallel=True)
+    @specialised(kind, extended)
     def batch(tables, timing, n_sig, series, chunks):
         """Blocks of LANES runs dealt to ``chunks`` parallel chunks; returns (status (N,),
         samples (N,), metrics (N, M))."""
@@ -658,6 +662,7 @@ def _make_batch(kind: int, extended: bool):
         return status, samples, metrics
 
     @njit(cache=True)
+    @specialised(kind, extended)
     def batch_serial(tables, timing, n_sig, series, chunks):
         """``batch`` on one thread (same results)."""
         status, samples, metrics = _batch_results(tables.plants.shape[0])
