@@ -68,7 +68,8 @@ def compiled_modules(root: Path = _ROOT) -> list[Path]:
     """The source files whose contents key the kernel cache: those that define compiled code
     (``njit``, ``overload``, ``prange``) and, transitively, what they import at top level."""
     modules = {_module_name(p, root): p for p in sorted(root.rglob("*.py"))}
-    todo = [n for n, p in modules.items() if p != root / "jit.py" and _COMPILED.search(p.read_text())]
+    jit = root / "jit.py"
+    todo = [n for n, p in modules.items() if p != jit and _COMPILED.search(p.read_text())]
     keyed: set[str] = set()
     while todo:
         name = todo.pop()
@@ -208,5 +209,13 @@ def compile_notice(stream=None, seconds: float = COMPILE_SECONDS):
         yield
 
 
-__all__ = ["cache_folder", "cache_key", "compile_notice", "compiled_modules", "njit", "prange",
-           "prune_stale_caches", "specialised"]
+__all__ = [
+    "cache_folder",
+    "cache_key",
+    "compile_notice",
+    "compiled_modules",
+    "njit",
+    "prange",
+    "prune_stale_caches",
+    "specialised",
+]
