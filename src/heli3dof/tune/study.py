@@ -1,0 +1,629 @@
+"""The Optuna study: storage, a seeded sampler per trial, workers, resume and the held-out check.
+
+A study lives in an Optuna RDB storage: SQLite ``DIR/study.db`` under ``out`` by default,
+or any SQLAlchemy URL (PostgreSQL for several machines; optuna-dashboard reads either).
+Its user attributes record what it tunes (controller, draws, space, objective, penalty);
+opening it with other settings is a ``ConfigError``, and rerunning the same command resumes
+it: trials already complete are kept, and a trial left RUNNING by a process that died (same
+host, its process gone: e.g. SIGKILL mid-trial) is evaluated again *as the same trial* with
+its stored parameters, so every trial ends complete exactly once.
+
+The sampler (CMA-ES or TPE) is rebuilt for each trial with a seed drawn from (seed, trial
+number): a trial's parameters depend only on the seed, its number and the trials complete
+before it, so with one worker an interrupted and resumed study proposes what an
+uninterrupted one does. ``workers`` > 1 runs that many processes on the storage (each
+batch then single-threaded); they share the trial budget exactly (a trial asked past it is
+marked failed, "over budget", and never evaluated).
+
+Unless ``start = "center"``, trial 0 is the base configuration (enqueued), so the best is
+never worse than the base on the tuning draws.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import math
+import os
+import pickle
+import socket
+import sys
+import time
+import warnings
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import ConfigError
+from ..validate import choice, integer, number
+from .objective import Draws, aggregate, tuning_spec
+from .options import OBJECTIVES, SAMPLERS, STARTS
+from .space import Space, read_space, space_for
+
+#: Seconds after which a RUNNING trial with no recorded worker counts as abandoned.
+UNCLAIMED_AFTER = 60.0
+HOLDOUT_SEED_OFFSET = 1
+
+
+def _optuna():
+    try:
+        import optuna
+    except ImportError:
+        raise ConfigError(
+            "heli3dof tune needs Optuna: pip install 'heli3dof[tune]' (optuna, cmaes)"
+        ) from None
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    return optuna
+
+
+# ---------------------------------------------------------------- the sampler
+
+
+def trial_seed(seed: int, number: int) -> int:
+    """The sampler seed of trial ``number`` of a study seeded ``seed``."""
+    return int(np.random.SeedSequence([seed, number]).generate_state(1)[0])
+
+
+def make_sampler(name: str, seed: int):
+    """An Optuna sampler: "cmaes" (its mean starts at the space's center: the base
+    configuration for a derived space, whose log ranges are centred on it) or "tpe"
+    (multivariate, 10 random startup trials)."""
+    optuna = _optuna()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+        if name == "tpe":
+            return optuna.samplers.TPESampler(seed=seed, multivariate=True, n_startup_trials=10)
+        try:
+            import cmaes  # noqa: F401
+        except ImportError:
+            raise ConfigError(
+                "the cmaes sampler needs the cmaes package: pip install 'heli3dof[tune]' "
+                "(or --sampler tpe)"
+            ) from None
+        return optuna.samplers.CmaEsSampler(seed=seed, warn_independent_sampling=False)
+
+
+def _per_trial_sampler(name: str, seed: int):
+    """A sampler that delegates to ``make_sampler(name, trial_seed(seed, n))`` for
+    trial n (module docstring)."""
+    optuna = _optuna()
+
+    class PerTrialSampler(optuna.samplers.BaseSampler):
+        def __init__(self):
+            self._number, self._inner = None, None
+
+        def _for(self, trial):
+            if trial.number != self._number:
+                self._number = trial.number
+                self._inner = make_sampler(name, trial_seed(seed, trial.number))
+            return self._inner
+
+        def infer_relative_search_space(self, study, trial):
+            return self._for(trial).infer_relative_search_space(study, trial)
+
+        def sample_relative(self, study, trial, search_space):
+            return self._for(trial).sample_relative(study, trial, search_space)
+
+        def sample_independent(self, study, trial, param_name, param_distribution):
+            return self._for(trial).sample_independent(study, trial, param_name, param_distribution)
+
+        def before_trial(self, study, trial):
+            self._for(trial).before_trial(study, trial)
+
+        def after_trial(self, study, trial, state, values):
+            self._for(trial).after_trial(study, trial, state, values)
+
+    return PerTrialSampler()
+
+
+# ---------------------------------------------------------------- configuration
+
+
+@dataclass
+class Setup:
+    """Everything a worker needs (picklable): the tuning spec, controller, space and study."""
+
+    name: str
+    base: object
+    space: Space
+    spec: object
+    objective: str
+    sigma_c_weight: float
+    trials: int
+    sampler: str
+    seed: int
+    start: str
+    storage: str | None
+    study: str
+    penalty: float | None = None
+    parallel: bool = True
+
+    def identity(self) -> dict:
+        """The study attributes a resumed study must match."""
+        return {
+            "controller": self.name,
+            "draws": self.spec.digest(),
+            "space": self.space.describe(),
+            "objective": self.objective,
+            "sigma_c_weight": self.sigma_c_weight,
+            "start": self.start,
+        }
+
+
+def _storage(url: str | None):
+    optuna = _optuna()
+    if url is None:
+        return optuna.storages.InMemoryStorage()
+    kwargs = {}
+    if url.startswith("sqlite"):
+        kwargs = {"connect_args": {"timeout": 60}}
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            return optuna.storages.RDBStorage(url, engine_kwargs=kwargs)
+    except Exception as exc:  # sqlalchemy's errors: a bad URL, an unwritable file
+        detail = str(exc).splitlines()[0][:200]
+        raise ConfigError(f"cannot open the study storage {url!r}: {detail}") from None
+
+
+def _open(setup: Setup, storage, sampler=None, create: bool = False):
+    """The study of ``setup`` in ``storage`` (created with ``create``), its settings checked."""
+    optuna = _optuna()
+    if create:
+        try:
+            study = optuna.create_study(
+                storage=storage,
+                study_name=setup.study,
+                direction="minimize",
+                sampler=sampler,
+                load_if_exists=True,
+            )
+        except Exception as exc:
+            detail = str(exc).splitlines()[0][:200]
+            raise ConfigError(
+                f"cannot create study {setup.study!r} in {setup.storage!r}: {detail}"
+            ) from None
+    else:
+        study = optuna.load_study(study_name=setup.study, storage=storage, sampler=sampler)
+    attrs = study.user_attrs
+    if create and "controller" not in attrs:
+        if study.trials:
+            raise ConfigError(
+                f"study {setup.study!r} in {setup.storage!r} was not made by "
+                f"heli3dof tune; give another --study"
+            )
+        for key, value in setup.identity().items():
+            study.set_user_attr(key, value)
+        return study
+    mine = setup.identity()
+    for key, value in mine.items():
+        if attrs.get(key) != value:
+            was = attrs.get(key)
+            shown = "other draws (sweep file, runs or seed)" if key == "draws" else repr(was)
+            now = "these" if key == "draws" else repr(value)
+            raise ConfigError(
+                f"study {setup.study!r} in {setup.storage!r} tunes {key} {shown}, not {now}; "
+                f"give another --study (or --out), or the same settings to resume it"
+            )
+    return study
+
+
+# ---------------------------------------------------------------- trials
+
+
+def _worker_id() -> str:
+    return f"{socket.gethostname()}:{os.getpid()}"
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def _abandoned(trial) -> bool:
+    """Whether a RUNNING trial's process is gone (module docstring)."""
+    worker = trial.user_attrs.get("worker")
+    if worker is None:
+        start = trial.datetime_start
+        return start is not None and time.time() - start.timestamp() > UNCLAIMED_AFTER
+    host, _, pid = worker.rpartition(":")
+    return host == socket.gethostname() and pid.isdigit() and not _alive(int(pid))
+
+
+def _counted(study) -> list:
+    from optuna.trial import TrialState
+
+    states = (TrialState.COMPLETE, TrialState.RUNNING, TrialState.WAITING)
+    return study.get_trials(deepcopy=False, states=states)
+
+
+def _evaluate(setup: Setup, draws: Draws, params: dict):
+    """(value, Evaluation) of the configuration with ``params``."""
+    try:
+        controller = setup.space.build(setup.base, params)
+    except ConfigError as exc:
+        n = draws.runs
+        from .objective import Evaluation
+
+        nan = np.full(n, math.nan)
+        ev = Evaluation(np.zeros(n, bool), nan, nan.copy(), np.full(n, setup.penalty), str(exc))
+    else:
+        ev = draws.evaluate(controller, sigma_c_weight=setup.sigma_c_weight, penalty=setup.penalty)
+    return aggregate(ev.costs, setup.objective), ev
+
+
+def _finish(study, number: int, setup: Setup, draws: Draws, params: dict, t0: float) -> None:
+    value, ev = _evaluate(setup, draws, params)
+    tid = study._storage.get_trial_id_from_study_id_trial_number(study._study_id, number)
+    attrs = {
+        "kept": ev.kept,
+        "sigma_e_median": ev.quantile(0.5),
+        "seconds": time.perf_counter() - t0,
+    }
+    if ev.error:
+        attrs["error"] = ev.error[:500]
+    for key, v in attrs.items():
+        study._storage.set_trial_user_attr(tid, key, None if v != v else v)
+    study.tell(number, value)
+
+
+def reclaim(study, setup: Setup, draws: Draws, progress=None) -> int:
+    """Evaluate every abandoned RUNNING trial again with its stored parameters (or fail it
+    if its parameters were never stored); returns how many were completed."""
+    from optuna.trial import TrialState
+
+    done = 0
+    for t in study.get_trials(deepcopy=False, states=(TrialState.RUNNING,)):
+        if not _abandoned(t):
+            continue
+        tid = t._trial_id
+        study._storage.set_trial_user_attr(tid, "worker", _worker_id())
+        if set(t.params) != set(setup.space.names):
+            study._storage.set_trial_user_attr(tid, "reason", "abandoned before its parameters")
+            study.tell(t.number, state=TrialState.FAIL)
+            continue
+        study._storage.set_trial_user_attr(tid, "resumed", True)
+        _finish(study, t.number, setup, draws, dict(t.params), time.perf_counter())
+        done += 1
+        if progress:
+            progress(study)
+    return done
+
+
+def run_trials(study, setup: Setup, draws: Draws, progress=None) -> None:
+    """Ask, evaluate and tell trials until the study holds ``setup.trials`` (module docstring)."""
+    from optuna.trial import TrialState
+
+    distributions = setup.space.distributions()
+    while len(_counted(study)) < setup.trials:
+        trial = study.ask(distributions)
+        study._storage.set_trial_user_attr(trial._trial_id, "worker", _worker_id())
+        rank = sum(t.number < trial.number for t in _counted(study))
+        if rank >= setup.trials:
+            study._storage.set_trial_user_attr(trial._trial_id, "reason", "over budget")
+            study.tell(trial, state=TrialState.FAIL)
+            return
+        _finish(study, trial.number, setup, draws, dict(trial.params), time.perf_counter())
+        if progress:
+            progress(study)
+
+
+def _worker_main(blob: bytes, search: tuple) -> None:
+    """A worker process: the same loop on the shared storage, single-threaded batches."""
+    sys.path.extend(str(Path(f).resolve()) for f in (".", *search))
+    setup = pickle.loads(blob)
+    storage = _storage(setup.storage)
+    sampler = _per_trial_sampler(setup.sampler, setup.seed)
+    study = _open(setup, storage, sampler)
+    run_trials(study, setup, Draws(setup.spec, parallel=False))
+
+
+class Bar:
+    """One ``\\r`` line on a stream: trials done of the budget, the best so far."""
+
+    def __init__(self, label: str, total: int, stream, every: float = 0.2):
+        self.label, self.total, self.stream, self.every = label, total, stream, every
+        self.t0, self.last, self.start_done = time.perf_counter(), 0.0, None
+
+    def __call__(self, study, force: bool = False) -> None:
+        now = time.perf_counter()
+        if self.stream is None or (now - self.last < self.every and not force):
+            return
+        self.last = now
+        from optuna.trial import TrialState
+
+        done = study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,))
+        if self.start_done is None:
+            self.start_done = len(done)
+        best = min(done, key=lambda t: t.value) if done else None
+        width = 24
+        fill = int(width * len(done) / max(1, self.total))
+        rate = (now - self.t0) / max(1, len(done) - self.start_done)
+        text = f"best {best.value:.4g} (trial {best.number})" if best else "best -"
+        self.stream.write(
+            f"\rtune {self.label} [{'#' * fill}{'.' * (width - fill)}] "
+            f"{len(done)}/{self.total}  {text}  {rate:.2f} s/trial   "
+        )
+        self.stream.flush()
+
+    def close(self) -> None:
+        if self.stream is not None:
+            self.stream.write("\n")
+            self.stream.flush()
+
+
+# ---------------------------------------------------------------- the API
+
+
+@dataclass
+class TuneResult:
+    """What ``tune_gains`` found. ``best``: the winning configuration (a controller object);
+    ``best_params`` its tuned numbers by path; ``best_value`` and ``default_value``: the
+    objective on the tuning draws; ``holdout``: {"default", "tuned"} → kept fraction and σ_e
+    quantiles on the held-out draws (None without held-out runs); ``trials``: one row per
+    trial (a pandas DataFrame); ``files``: what was written under ``out``."""
+
+    controller: str
+    best: object
+    best_params: dict
+    best_value: float
+    best_trial: int
+    default: object
+    default_value: float
+    holdout: dict | None
+    trials: object
+    study: str
+    storage: str | None
+    space: Space
+    objective: str
+    penalty: float
+    runs: int
+    holdout_runs: int
+    holdout_seed: int
+    seconds: float = 0.0
+    files: list = field(default_factory=list)
+
+    def summary(self) -> dict:
+        """JSON-ready summary (the CLI's ``--json`` line)."""
+        return {
+            "controller": self.controller,
+            "study": self.study,
+            "storage": self.storage,
+            "objective": self.objective,
+            "penalty": self.penalty,
+            "runs": self.runs,
+            "trials": int(len(self.trials)),
+            "best_trial": self.best_trial,
+            "best_value": self.best_value,
+            "default_value": self.default_value,
+            "best_params": self.best_params,
+            "holdout": self.holdout,
+            "files": [str(f) for f in self.files],
+        }
+
+
+def _spec(over):
+    from ..sweep.spec import SweepSpec, load
+
+    if isinstance(over, SweepSpec):
+        return over
+    if not isinstance(over, str | os.PathLike):
+        raise ConfigError(f"over must be a sweep file or a SweepSpec, got {over!r}")
+    return load(over)
+
+
+def _controller(controller, spec):
+    """(name, base configuration): a registry name / ``module:Class`` started from the
+    sweep's base controller when it is the same, or a configuration object."""
+    from ..controllers import make_controller
+
+    if isinstance(controller, str):
+        return controller, make_controller(
+            controller, base=spec.base.controller, search=spec.search
+        )
+    if not hasattr(controller, "step") or not hasattr(controller, "name"):
+        raise ConfigError(f"controller must be a name or a controller object, got {controller!r}")
+    return controller.name, controller
+
+
+def default_study_name(name: str, spec, objective: str) -> str:
+    from ..io import file_stem
+
+    return file_stem(name, spec.name, objective)
+
+
+def tune_gains(
+    controller,
+    over,
+    *,
+    space=None,
+    objective: str = "mean",
+    trials: int = 200,
+    runs: int = 200,
+    holdout_runs: int = 200,
+    holdout_seed: int | None = None,
+    sampler: str = "cmaes",
+    seed: int = 0,
+    storage: str | None = None,
+    study: str | None = None,
+    workers: int = 1,
+    sigma_c_weight: float = 0.0,
+    lost_penalty: float | None = None,
+    start: str = "default",
+    out=None,
+    progress=None,
+    command: str | None = None,
+) -> TuneResult:
+    """Tune ``controller`` over the draws of the sweep file ``over`` (module docstrings of
+    ``heli3dof.tune``, ``.space``, ``.objective`` and this one).
+
+    controller: a registry name, ``module:Class`` or a configuration object (its class's
+    space); space: None (derived), a {path: bounds} dict or a space file; objective: one of
+    "mean", "cvar90", "worst" of the per-run costs; trials: the study's size (a resumed
+    study runs up to it); runs / holdout_runs: draws per grid point for tuning / the
+    held-out check (0: none), the latter with master seed ``holdout_seed`` (default: the
+    sweep's + 1); sampler "cmaes" | "tpe" seeded by ``seed``; storage: a SQLAlchemy URL
+    (default ``sqlite:///out/study.db``, in memory without ``out``); study: its name
+    (default controller-sweep-objective); workers: processes on the storage; lost_penalty:
+    the cost of a lost run (default: objective.PENALTY_FACTOR × the base's worst kept run);
+    start: "default" (trial 0 is the base configuration, CMA-ES starts there) or "center";
+    out: folder for study.db, best.toml, trials.parquet, convergence.png and tune.md (None:
+    nothing written); progress: a stream for the progress bar (e.g. sys.stderr).
+    """
+    optuna = _optuna()
+    t_start = time.perf_counter()
+    choice(objective, "objective", OBJECTIVES)
+    choice(sampler, "sampler", SAMPLERS)
+    choice(start, "start", STARTS)
+    trials = integer(trials, "trials", minimum=1)
+    runs = integer(runs, "runs", minimum=1)
+    holdout_runs = integer(holdout_runs, "holdout_runs", minimum=0)
+    workers = integer(workers, "workers", minimum=1)
+    seed = integer(seed, "seed", minimum=0)
+    sigma_c_weight = number(sigma_c_weight, "sigma_c_weight", nonneg=True)
+    if lost_penalty is not None:
+        lost_penalty = number(lost_penalty, "lost_penalty", positive=True)
+    spec = _spec(over)
+    name, base = _controller(controller, spec)
+    if isinstance(space, str | os.PathLike):
+        space = read_space(space)
+    if not isinstance(space, Space):
+        space = space_for(base, space)
+    tspec = tuning_spec(spec, name, runs)
+    if out is not None:
+        out = Path(out)
+        if storage is None:
+            out.mkdir(parents=True, exist_ok=True)
+            storage = f"sqlite:///{(out / 'study.db').resolve()}"
+    if storage is None and workers > 1:
+        raise ConfigError("workers > 1 need a storage (an out folder or a storage URL)")
+    setup = Setup(
+        name=name,
+        base=base,
+        space=space,
+        spec=tspec,
+        objective=objective,
+        sigma_c_weight=sigma_c_weight,
+        trials=trials,
+        sampler=sampler,
+        seed=seed,
+        start=start,
+        storage=storage,
+        study=study or default_study_name(name, spec, objective),
+        parallel=workers == 1,
+    )
+    store = _storage(storage)
+    sampler_obj = _per_trial_sampler(sampler, seed)
+    st = _open(setup, store, sampler_obj, create=True)
+    draws = Draws(tspec)
+    default_controller = space.build(base, space.defaults())
+    stored = st.user_attrs.get("penalty")
+    if stored is None:
+        penalty = lost_penalty or draws.default_penalty(default_controller, sigma_c_weight)
+        st.set_user_attr("penalty", penalty)
+        if start == "default":
+            st.enqueue_trial(space.defaults(), user_attrs={"default": True})
+    else:
+        penalty = stored
+        if lost_penalty is not None and lost_penalty != stored:
+            raise ConfigError(
+                f"study {setup.study!r} has lost_penalty {stored!r}, not "
+                f"{lost_penalty!r}; give another --study"
+            )
+    setup.penalty = penalty
+    bar = Bar(name, trials, progress)
+    reclaim(st, setup, draws, bar)
+    if workers == 1:
+        run_trials(st, setup, draws, bar)
+    else:
+        _run_workers(setup, st, bar, workers, spec.search)
+    bar(st, force=True)
+    bar.close()
+    result = _result(setup, st, draws, default_controller, holdout_runs, holdout_seed, spec)
+    result.seconds = time.perf_counter() - t_start
+    del optuna
+    if out is not None:
+        from .result import write_outputs
+
+        result.files = write_outputs(result, out, spec, command=command)
+    return result
+
+
+def _run_workers(setup: Setup, study, bar, workers: int, search: tuple) -> None:
+    import multiprocessing
+
+    ctx = multiprocessing.get_context("spawn")
+    blob = pickle.dumps(dataclasses.replace(setup, parallel=False))
+    procs = [ctx.Process(target=_worker_main, args=(blob, search)) for _ in range(workers)]
+    for p in procs:
+        p.start()
+    try:
+        while any(p.is_alive() for p in procs):
+            bar(study)
+            time.sleep(0.5)
+    finally:
+        for p in procs:
+            with contextlib.suppress(Exception):
+                p.join(timeout=0 if p.is_alive() else None)
+    failed = [p.exitcode for p in procs if p.exitcode]
+    if failed:
+        raise ConfigError(f"{len(failed)} tuning worker(s) failed (exit codes {failed})")
+
+
+def _trials_frame(study, space: Space):
+    import pandas as pd
+
+    rows = []
+    for t in study.get_trials(deepcopy=False):
+        row = {"number": t.number, "state": t.state.name, "value": t.value}
+        row |= {p: t.params.get(p) for p in space.names}
+        for key in ("kept", "sigma_e_median", "seconds", "worker", "error"):
+            row[key] = t.user_attrs.get(key)
+        row["default"] = bool(t.user_attrs.get("default", False))
+        row["resumed"] = bool(t.user_attrs.get("resumed", False))
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def _result(setup, study, draws, default_controller, holdout_runs, holdout_seed, spec):
+    from optuna.trial import TrialState
+
+    complete = study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,))
+    if not complete:
+        raise ConfigError(f"study {setup.study!r} has no complete trial")
+    best = min(complete, key=lambda t: (t.value, t.number))
+    best_controller = setup.space.build(setup.base, dict(best.params))
+    default_value, _ = _evaluate(setup, draws, setup.space.defaults())
+    hseed = spec.seed + HOLDOUT_SEED_OFFSET if holdout_seed is None else holdout_seed
+    holdout = None
+    if holdout_runs:
+        hdraws = Draws(tuning_spec(spec, setup.name, holdout_runs, seed=hseed), setup.parallel)
+        holdout = {}
+        for key, ctrl in (("default", default_controller), ("tuned", best_controller)):
+            ev = hdraws.evaluate(ctrl, sigma_c_weight=setup.sigma_c_weight, penalty=setup.penalty)
+            holdout[key] = ev.summary() | {"objective": aggregate(ev.costs, setup.objective)}
+    return TuneResult(
+        controller=setup.name,
+        best=best_controller,
+        best_params=dict(best.params),
+        best_value=float(best.value),
+        best_trial=best.number,
+        default=default_controller,
+        default_value=default_value,
+        holdout=holdout,
+        trials=_trials_frame(study, setup.space),
+        study=setup.study,
+        storage=setup.storage,
+        space=setup.space,
+        objective=setup.objective,
+        penalty=setup.penalty,
+        runs=draws.runs,
+        holdout_runs=holdout_runs,
+        holdout_seed=hseed,
+    )
