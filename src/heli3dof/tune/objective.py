@@ -96,7 +96,7 @@ class Evaluation:
 
 class Draws:
     """The prepared runs of a tuning spec (``tuning_spec``), evaluated for any configuration
-    of its controller. ``parallel``: the engine's threads (off in parallel workers)."""
+    of its controller. ``parallel``: the engine's threads (``simulate_batch``)."""
 
     def __init__(self, spec: SweepSpec, parallel: bool = True):
         self.spec = spec

@@ -135,8 +135,8 @@ class Space:
 # ---------------------------------------------------------------- building
 
 
-def _number_at(controller, steps: tuple, path: str, who: str):
-    """The value at ``steps``: an int or float (not a bool); ConfigError naming what is."""
+def _walk(controller, steps: tuple, path: str, who: str):
+    """The value at ``steps`` inside ``controller``; ConfigError naming what is there."""
     obj = controller
     for i, step in enumerate(steps):
         here = describe(steps[:i]) or "the controller"
@@ -149,18 +149,15 @@ def _number_at(controller, steps: tuple, path: str, who: str):
         if not dataclasses.is_dataclass(obj) or step not in _fields(obj):
             valid = _fields(obj) if dataclasses.is_dataclass(obj) else []
             raise ConfigError(
-                f"{who}: parameter {path!r} is not tunable: no field {step!r} "
-                f"in {here}; fields: {valid}"
+                f"{who}: parameter {path!r} is not tunable: no field {step!r} in {here}; "
+                f"fields: {valid}"
             )
         obj = getattr(obj, step)
-    if isinstance(obj, bool) or not isinstance(obj, numbers.Real):
-        kind = (
-            "a list (name one element, e.g. [0], or give bounds)"
-            if isinstance(obj, tuple)
-            else f"{type(obj).__name__} {obj!r}, not a number"
-        )
-        raise ConfigError(f"{who}: parameter {path!r} is not tunable: it is {kind}")
     return obj
+
+
+def _is_number(value) -> bool:
+    return isinstance(value, numbers.Real) and not isinstance(value, bool)
 
 
 def _fields(obj) -> list[str]:
@@ -182,21 +179,19 @@ def _parse_path(path: str, who: str) -> tuple:
 
 
 def _elements(controller, steps: tuple, path: str, who: str) -> list[tuple[str, tuple, float]]:
-    """(path, steps, value) of the number at ``steps``, or of each element of a tuple there."""
-    obj = controller
-    for step in steps:
-        obj = (
-            obj[step]
-            if isinstance(step, int) and isinstance(obj, tuple)
-            else (getattr(obj, step, None) if isinstance(step, str) else None)
-        )
-    if (
-        isinstance(obj, tuple)
-        and obj
-        and all(isinstance(v, numbers.Real) and not isinstance(v, bool) for v in obj)
-    ):
+    """(path, steps, value) of the number at ``steps``, or of each element of a tuple of
+    numbers there; ConfigError for anything else."""
+    obj = _walk(controller, steps, path, who)
+    if isinstance(obj, tuple) and obj and all(map(_is_number, obj)):
         return [(f"{path}[{i}]", (*steps, i), v) for i, v in enumerate(obj)]
-    return [(path, steps, _number_at(controller, steps, path, who))]
+    if not _is_number(obj):
+        kind = (
+            "a list of non-numbers"
+            if isinstance(obj, tuple)
+            else (f"{type(obj).__name__} {obj!r}, not a number")
+        )
+        raise ConfigError(f"{who}: parameter {path!r} is not tunable: it is {kind}")
+    return [(path, steps, obj)]
 
 
 def _default_bounds(value: float) -> tuple[float, float, str] | None:

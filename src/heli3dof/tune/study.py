@@ -12,7 +12,7 @@ The sampler (CMA-ES or TPE) is rebuilt for each trial with a seed drawn from (se
 number): a trial's parameters depend only on the seed, its number and the trials complete
 before it, so with one worker an interrupted and resumed study proposes what an
 uninterrupted one does. ``workers`` > 1 runs that many processes on the storage (each
-batch then single-threaded); they share the trial budget exactly (a trial asked past it is
+with the cores shared out among them); they share the trial budget exactly (a trial asked past it is
 marked failed, "over budget", and never evaluated).
 
 Unless ``start = "center"``, trial 0 is the base configuration (enqueued), so the best is
@@ -137,7 +137,8 @@ class Setup:
     storage: str | None
     study: str
     penalty: float | None = None
-    parallel: bool = True
+    #: numba threads per worker process (None: numba's default, all cores).
+    threads: int | None = None
 
     def identity(self) -> dict:
         """The study attributes a resumed study must match."""
@@ -151,6 +152,15 @@ class Setup:
         }
 
 
+def _sqlite_pragmas(dbapi_connection, _record) -> None:
+    """WAL journal, fsync at checkpoints: a commit survives the process being killed (not a
+    power cut) and costs no fsync, which dominates an SQLite study's time otherwise."""
+    cursor = dbapi_connection.cursor()
+    cursor.execute("PRAGMA journal_mode=WAL")
+    cursor.execute("PRAGMA synchronous=NORMAL")
+    cursor.close()
+
+
 def _storage(url: str | None):
     optuna = _optuna()
     if url is None:
@@ -161,10 +171,16 @@ def _storage(url: str | None):
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            return optuna.storages.RDBStorage(url, engine_kwargs=kwargs)
+            storage = optuna.storages.RDBStorage(url, engine_kwargs=kwargs)
     except Exception as exc:  # sqlalchemy's errors: a bad URL, an unwritable file
         detail = str(exc).splitlines()[0][:200]
         raise ConfigError(f"cannot open the study storage {url!r}: {detail}") from None
+    if url.startswith("sqlite"):
+        import sqlalchemy
+
+        sqlalchemy.event.listen(storage.engine, "connect", _sqlite_pragmas)
+        storage.engine.dispose()  # connections made from now on get the pragmas
+    return storage
 
 
 def _open(setup: Setup, storage, sampler=None, create: bool = False):
@@ -239,7 +255,7 @@ def _abandoned(trial) -> bool:
 def _counted(study) -> list:
     from optuna.trial import TrialState
 
-    states = (TrialState.COMPLETE, TrialState.RUNNING, TrialState.WAITING)
+    states = (TrialState.COMPLETE, TrialState.RUNNING)  # an enqueued (WAITING) one is asked next
     return study.get_trials(deepcopy=False, states=states)
 
 
@@ -318,10 +334,14 @@ def _worker_main(blob: bytes, search: tuple) -> None:
     """A worker process: the same loop on the shared storage, single-threaded batches."""
     sys.path.extend(str(Path(f).resolve()) for f in (".", *search))
     setup = pickle.loads(blob)
+    if setup.threads:
+        import numba
+
+        numba.set_num_threads(setup.threads)  # the cached parallel kernels, fewer threads
     storage = _storage(setup.storage)
     sampler = _per_trial_sampler(setup.sampler, setup.seed)
     study = _open(setup, storage, sampler)
-    run_trials(study, setup, Draws(setup.spec, parallel=False))
+    run_trials(study, setup, Draws(setup.spec))
 
 
 class Bar:
@@ -516,7 +536,6 @@ def tune_gains(
         start=start,
         storage=storage,
         study=study or default_study_name(name, spec, objective),
-        parallel=workers == 1,
     )
     store = _storage(storage)
     sampler_obj = _per_trial_sampler(sampler, seed)
@@ -559,7 +578,8 @@ def _run_workers(setup: Setup, study, bar, workers: int, search: tuple) -> None:
     import multiprocessing
 
     ctx = multiprocessing.get_context("spawn")
-    blob = pickle.dumps(dataclasses.replace(setup, parallel=False))
+    threads = max(1, (os.cpu_count() or 1) // workers)
+    blob = pickle.dumps(dataclasses.replace(setup, threads=threads))
     procs = [ctx.Process(target=_worker_main, args=(blob, search)) for _ in range(workers)]
     for p in procs:
         p.start()
@@ -603,7 +623,7 @@ def _result(setup, study, draws, default_controller, holdout_runs, holdout_seed,
     hseed = spec.seed + HOLDOUT_SEED_OFFSET if holdout_seed is None else holdout_seed
     holdout = None
     if holdout_runs:
-        hdraws = Draws(tuning_spec(spec, setup.name, holdout_runs, seed=hseed), setup.parallel)
+        hdraws = Draws(tuning_spec(spec, setup.name, holdout_runs, seed=hseed))
         holdout = {}
         for key, ctrl in (("default", default_controller), ("tuned", best_controller)):
             ev = hdraws.evaluate(ctrl, sigma_c_weight=setup.sigma_c_weight, penalty=setup.penalty)
