@@ -274,19 +274,20 @@ def _evaluate(setup: Setup, draws: Draws, params: dict):
     return aggregate(ev.costs, setup.objective), ev
 
 
-def _finish(study, number: int, setup: Setup, draws: Draws, params: dict, t0: float) -> None:
+def _finish(
+    study, trial_id: int, number: int, setup: Setup, draws: Draws, params: dict, t0: float
+) -> float:
+    """Evaluate trial ``number`` and tell its value (returned); its results go into one user
+    attribute, ``result``, so a trial costs Optuna few writes."""
     value, ev = _evaluate(setup, draws, params)
-    tid = study._storage.get_trial_id_from_study_id_trial_number(study._study_id, number)
-    attrs = {
-        "kept": ev.kept,
-        "sigma_e_median": ev.quantile(0.5),
-        "seconds": time.perf_counter() - t0,
-    }
+    result = {"kept": ev.kept, "sigma_e_median": ev.quantile(0.5),
+              "seconds": time.perf_counter() - t0}  # fmt: skip
     if ev.error:
-        attrs["error"] = ev.error[:500]
-    for key, v in attrs.items():
-        study._storage.set_trial_user_attr(tid, key, None if v != v else v)
+        result["error"] = ev.error[:500]
+    result = {k: (None if v != v else v) for k, v in result.items()}
+    study._storage.set_trial_user_attr(trial_id, "result", result)
     study.tell(number, value)
+    return value
 
 
 def reclaim(study, setup: Setup, draws: Draws, progress=None) -> int:
@@ -305,29 +306,38 @@ def reclaim(study, setup: Setup, draws: Draws, progress=None) -> int:
             study.tell(t.number, state=TrialState.FAIL)
             continue
         study._storage.set_trial_user_attr(tid, "resumed", True)
-        _finish(study, t.number, setup, draws, dict(t.params), time.perf_counter())
+        value = _finish(study, tid, t.number, setup, draws, dict(t.params), time.perf_counter())
         done += 1
         if progress:
-            progress(study)
+            progress.told(t.number, value)
     return done
 
 
 def run_trials(study, setup: Setup, draws: Draws, progress=None) -> None:
-    """Ask, evaluate and tell trials until the study holds ``setup.trials`` (module docstring)."""
+    """Ask, evaluate and tell trials until the study holds ``setup.trials`` (module
+    docstring). One read of the trial list per trial: after the ask, the trial's rank among
+    the counted trials says whether it is within the budget (several workers may ask at
+    once: a trial past the budget is failed, "over budget", unevaluated)."""
     from optuna.trial import TrialState
 
     distributions = setup.space.distributions()
-    while len(_counted(study)) < setup.trials:
+    if len(_counted(study)) >= setup.trials:
+        return
+    while True:
         trial = study.ask(distributions)
         study._storage.set_trial_user_attr(trial._trial_id, "worker", _worker_id())
-        rank = sum(t.number < trial.number for t in _counted(study))
+        counted = _counted(study)
+        rank = sum(t.number < trial.number for t in counted)
         if rank >= setup.trials:
             study._storage.set_trial_user_attr(trial._trial_id, "reason", "over budget")
             study.tell(trial, state=TrialState.FAIL)
             return
-        _finish(study, trial.number, setup, draws, dict(trial.params), time.perf_counter())
+        value = _finish(study, trial._trial_id, trial.number, setup, draws, dict(trial.params),
+                        time.perf_counter())  # fmt: skip
         if progress:
-            progress(study)
+            progress.told(trial.number, value)
+        if len(counted) >= setup.trials:
+            return
 
 
 def _worker_main(blob: bytes, search: tuple) -> None:
@@ -345,35 +355,48 @@ def _worker_main(blob: bytes, search: tuple) -> None:
 
 
 class Bar:
-    """One ``\\r`` line on a stream: trials done of the budget, the best so far."""
+    """One ``\\r`` line on a stream: trials complete of the budget, the best so far, the
+    time per trial. ``told`` after each trial of this process; ``poll`` reads the study."""
 
-    def __init__(self, label: str, total: int, stream, every: float = 0.2):
-        self.label, self.total, self.stream, self.every = label, total, stream, every
-        self.t0, self.last, self.start_done = time.perf_counter(), 0.0, None
+    def __init__(self, label: str, total: int, stream, study=None):
+        self.label, self.total, self.stream = label, total, stream
+        self.t0, self.new, self.done, self.best = time.perf_counter(), 0, 0, None
+        if study is not None:
+            self.poll(study, draw=False)
+            self.new = 0
 
-    def __call__(self, study, force: bool = False) -> None:
-        now = time.perf_counter()
-        if self.stream is None or (now - self.last < self.every and not force):
-            return
-        self.last = now
+    def told(self, number: int, value: float) -> None:
+        self.done, self.new = self.done + 1, self.new + 1
+        if self.best is None or value < self.best[1]:
+            self.best = (number, value)
+        self.draw()
+
+    def poll(self, study, draw: bool = True) -> None:
         from optuna.trial import TrialState
 
         done = study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,))
-        if self.start_done is None:
-            self.start_done = len(done)
-        best = min(done, key=lambda t: t.value) if done else None
+        self.new += len(done) - self.done
+        self.done = len(done)
+        if done:
+            t = min(done, key=lambda t: (t.value, t.number))
+            self.best = (t.number, t.value)
+        if draw:
+            self.draw()
+
+    def draw(self) -> None:
+        if self.stream is None:
+            return
         width = 24
-        fill = int(width * len(done) / max(1, self.total))
-        rate = (now - self.t0) / max(1, len(done) - self.start_done)
-        text = f"best {best.value:.4g} (trial {best.number})" if best else "best -"
-        self.stream.write(
-            f"\rtune {self.label} [{'#' * fill}{'.' * (width - fill)}] "
-            f"{len(done)}/{self.total}  {text}  {rate:.2f} s/trial   "
-        )
+        fill = int(width * min(self.done, self.total) / max(1, self.total))
+        rate = (time.perf_counter() - self.t0) / max(1, self.new)
+        best = f"best {self.best[1]:.4g} (trial {self.best[0]})" if self.best else "best -"
+        self.stream.write(f"\rtune {self.label} [{'#' * fill}{'.' * (width - fill)}] "
+                          f"{self.done}/{self.total}  {best}  {rate:.2f} s/trial   ")  # fmt: skip
         self.stream.flush()
 
     def close(self) -> None:
         if self.stream is not None:
+            self.draw()
             self.stream.write("\n")
             self.stream.flush()
 
@@ -556,13 +579,12 @@ def tune_gains(
                 f"{lost_penalty!r}; give another --study"
             )
     setup.penalty = penalty
-    bar = Bar(name, trials, progress)
+    bar = Bar(name, trials, progress, st)
     reclaim(st, setup, draws, bar)
     if workers == 1:
         run_trials(st, setup, draws, bar)
     else:
         _run_workers(setup, st, bar, workers, spec.search)
-    bar(st, force=True)
     bar.close()
     result = _result(setup, st, draws, default_controller, holdout_runs, holdout_seed, spec)
     result.seconds = time.perf_counter() - t_start
@@ -585,7 +607,7 @@ def _run_workers(setup: Setup, study, bar, workers: int, search: tuple) -> None:
         p.start()
     try:
         while any(p.is_alive() for p in procs):
-            bar(study)
+            bar.poll(study)
             time.sleep(0.5)
     finally:
         for p in procs:
@@ -603,8 +625,10 @@ def _trials_frame(study, space: Space):
     for t in study.get_trials(deepcopy=False):
         row = {"number": t.number, "state": t.state.name, "value": t.value}
         row |= {p: t.params.get(p) for p in space.names}
-        for key in ("kept", "sigma_e_median", "seconds", "worker", "error"):
-            row[key] = t.user_attrs.get(key)
+        result = t.user_attrs.get("result", {})
+        for key in ("kept", "sigma_e_median", "seconds", "error"):
+            row[key] = result.get(key)
+        row["worker"] = t.user_attrs.get("worker")
         row["default"] = bool(t.user_attrs.get("default", False))
         row["resumed"] = bool(t.user_attrs.get("resumed", False))
         rows.append(row)
