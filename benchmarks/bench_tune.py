@@ -15,7 +15,8 @@ Run from the repository root (needs the ``tune`` extra)::
    wall time of the loop against the sum of the trials' objective evaluations; the rest
    (ask, tell, the sampler, SQLite, the trial records) is Optuna's.
 
-Printed with PASS/MISS against the issue's targets: one trial of 200 draws ≤ 0.5 s on 2
+CPU time is printed beside wall time: on this shared machine (load ~10 on 2 cores) wall
+time is several times the CPU time. Printed with PASS/MISS against the issue's targets: one trial of 200 draws ≤ 0.5 s on 2
 cores; Optuna ≤ 10 % of the study's time.
 """
 
@@ -93,26 +94,30 @@ def overhead(runs: int, trials: int) -> dict:
         study = st._open(setup, st._storage(setup.storage), st._per_trial_sampler("cmaes", 0),
                          create=True)  # fmt: skip
         draws = Draws(tspec)
-        spent = []
+        spent, spent_cpu = [], []
         evaluate = draws.evaluate
 
         def measured(*a, **k):
-            t = time.perf_counter()
+            t, c = time.perf_counter(), time.process_time()
             out = evaluate(*a, **k)
             spent.append(time.perf_counter() - t)
+            spent_cpu.append(time.process_time() - c)
             return out
 
         draws.evaluate = measured
         st.run_trials(study, dataclasses.replace(setup, trials=2), draws)  # warm-up: imports
-        spent.clear()
-        t = time.perf_counter()
+        spent.clear(), spent_cpu.clear()
+        t, c = time.perf_counter(), time.process_time()
         st.run_trials(study, setup, draws)
-        wall = time.perf_counter() - t
+        wall, cpu = time.perf_counter() - t, time.process_time() - c
     share = 1.0 - sum(spent) / wall
+    optuna_cpu = cpu - sum(spent_cpu)
     log(f"study of {trials} trials x {runs} draws: {wall:.2f} s, objective {sum(spent):.2f} s, "
-        f"Optuna {100 * share:.1f} %")  # fmt: skip
+        f"Optuna {100 * share:.1f} % of the wall time; CPU: objective {sum(spent_cpu):.2f} s, "
+        f"Optuna {optuna_cpu:.2f} s ({1000 * optuna_cpu / trials:.0f} ms per trial)")  # fmt: skip
     return {"trials": trials, "runs": runs, "wall_s": wall, "objective_s": sum(spent),
-            "optuna_share": share}  # fmt: skip
+            "optuna_share": share, "objective_cpu_s": sum(spent_cpu),
+            "optuna_cpu_s": optuna_cpu}  # fmt: skip
 
 
 def main(argv=None) -> int:

@@ -82,11 +82,13 @@ def best_toml(result, spec, command: str | None = None) -> str:
 
 def convergence_figure(result):
     """Objective per complete trial (dots) and the best so far (line)."""
-    from ..plots import _figure
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
 
     frame = result.trials
     done = frame[frame["state"] == "COMPLETE"].sort_values("number")
-    fig = _figure(6.4, 3.6)
+    fig = Figure(figsize=(6.4, 3.6), layout="constrained")
+    FigureCanvasAgg(fig)
     ax = fig.add_subplot()
     x, y = done["number"].to_numpy(), done["value"].to_numpy(float)
     ax.plot(x, y, ".", color="0.6", label="trial")
@@ -143,8 +145,6 @@ def tune_md(result, spec, command: str | None = None) -> str:
 
 def write_outputs(result, out, spec, command: str | None = None) -> list[Path]:
     """Write the four files under ``out``; returns their paths."""
-    from ..plots import save_png
-
     out = Path(out)
     paths = [out / f for f in FILES]
     with atomic_write(paths[0]) as fh:
@@ -156,7 +156,8 @@ def write_outputs(result, out, spec, command: str | None = None) -> list[Path]:
     frame.to_parquet(buffer, index=False)
     with atomic_write(paths[1], binary=True) as fh:
         fh.write(buffer.getvalue())
-    save_png(convergence_figure(result), paths[2])
+    with atomic_write(paths[2], binary=True) as fh:
+        convergence_figure(result).savefig(fh, format="png", dpi=110)
     with atomic_write(paths[3]) as fh:
         fh.write(tune_md(result, spec, command))
     return paths
