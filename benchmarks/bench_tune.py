@@ -16,8 +16,8 @@ Run from the repository root (needs the ``tune`` extra)::
    (ask, tell, the sampler, SQLite, the trial records) is Optuna's.
 
 CPU time is printed beside wall time: on this shared machine (load ~10 on 2 cores) wall
-time is several times the CPU time. Printed with PASS/MISS against the issue's targets: one trial of 200 draws ≤ 0.5 s on 2
-cores; Optuna ≤ 10 % of the study's time.
+time is several times the CPU time. Printed with PASS/MISS against the issue's targets:
+one trial of 200 draws ≤ 0.5 s on 2 cores; Optuna ≤ 10 % of the study's time.
 """
 
 from __future__ import annotations
