@@ -1,6 +1,6 @@
 """adaptive-lab tuned from a neutral start over the lab draws, by ``heli3dof tune``.
 
-    python tools/search_adaptive_lab.py [--trials 150] [--runs 100] [--out tunes/adaptive-lab-neutral]
+    python tools/search_adaptive_lab.py [--trials 150] [--runs 100] [--out DIR]
 
 This replaces the hand search that chose adaptive-lab's gains (a random walk of
 multiplicative perturbations against the lab presets' σ_e and the lost fraction of the
