@@ -141,14 +141,21 @@ def prune_stale_caches(keep: int = KEEP) -> None:
     if _PRUNED or not _OWN_CACHE:
         return
     _PRUNED = True
-    current = cache_folder()
+    prune(cache_folder(), keep)
+
+
+def prune(current: Path, keep: int) -> list[Path]:
+    """Touch ``current`` and remove the ``numba-*`` folders beside it but the ``keep`` most
+    recently used (``current`` always stays); returns the removed ones."""
     with contextlib.suppress(OSError):
         current.mkdir(parents=True, exist_ok=True)
         os.utime(current)
-    folders = sorted(current.parent.glob("numba-*"), key=_used, reverse=True)
-    for stale in folders[keep:]:
-        if stale != current:
-            shutil.rmtree(stale, ignore_errors=True)
+    others = sorted((f for f in current.parent.glob("numba-*") if f != current), key=_used,
+                    reverse=True)  # fmt: skip
+    removed = others[max(keep - 1, 0) :]
+    for stale in removed:
+        shutil.rmtree(stale, ignore_errors=True)
+    return removed
 
 
 def _used(folder: Path) -> float:
