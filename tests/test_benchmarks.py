@@ -1,5 +1,6 @@
 """The benchmark scripts still run and their cross-checks hold (tiny sizes; nothing is timed)."""
 
+import importlib.util
 import json
 import subprocess
 import sys
@@ -7,7 +8,16 @@ from pathlib import Path
 
 import pytest
 
+from heli3dof.scenario import PRESETS
+
 BENCH = Path(__file__).resolve().parents[1] / "benchmarks"
+
+
+def script_module(name):
+    spec = importlib.util.spec_from_file_location(name, BENCH / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
 
 
 def run_json(script, *args):
@@ -23,7 +33,19 @@ def test_bench_engine_paths_agree():
                  "--batch", "4", "--batch-repeat", "1")  # fmt: skip
     assert d["engine"]["paths_identical"] is True
     assert d["batch"]["matches_single_runs"] is True and d["batch"]["succeeded"] == 4
-    assert {t["status"] for t in d["targets"]} <= {"PASS", "MISS"}
+    # the figures are of the run the test knows: 20 s at 100 Hz, 10 RK4 substeps per sample
+    nominal = PRESETS["nominal"]
+    n = round(nominal.duration * nominal.fs) + 1
+    assert d["engine"]["samples"] == n and d["engine"]["rk4_steps"] == (n - 1) * nominal.substeps
+    # the ratios and targets follow from the times the script measured, recomputed here
+    b = d["batch"]
+    assert b["lanes_over_scalar"] == pytest.approx(b["methods"]["scalar"]["best"] / b["best"])
+    assert b["runs_per_s"] == pytest.approx(b["N"] / b["best"])
+    warm = next(t for t in d["targets"] if t["name"].startswith("warm 20 s nominal run"))
+    best_ms = d["engine"]["run"]["best"] * 1e3
+    assert warm["value"].startswith(f"{best_ms:.3f} ms")
+    target_ms = script_module("bench_engine").T_TARGET_MS
+    assert warm["status"] == ("PASS" if best_ms <= target_ms else "MISS")
 
 
 @pytest.mark.slow

@@ -102,19 +102,14 @@ def test_other_presets_track(name):
     assert r.metrics()["sigma_e"] < 0.05
 
 
-@pytest.mark.xfail(
-    reason="Reproduction gap: Sec. 4.2.4 / Fig. 8 says all angles converge quickly from "
-    "ε = ψ = θ = 0.25 rad; here v1 crosses zero, θ* swings up to ±1.56 rad, v1/v2/u2 are "
-    "saturated in 100 % of the samples, P̂_θ grows to 3.4e5 (true 0.265) and over the last "
-    "0.5 s |e_θ| reaches 1.97 rad and |e_ψ| 0.15 rad. The run stays inside the engine's "
-    "bounds, so success is True.",
-    strict=True,
-)
-def test_initial_conditions_preset_converges_as_in_fig8():
+def test_initial_conditions_preset_loses_control_unlike_fig8():
+    # Reproduction gap: Sec. 4.2.4 / Fig. 8 says all angles converge quickly from
+    # ε = ψ = θ = 0.25 rad. As printed, v1 crosses zero, θ* swings towards ±π/2 and the pitch
+    # error passes the engine's π/2 bound: the run loses control at 1.01 s (the report's
+    # claim on Fig. 8 "does not hold" and its diagnosis say so).
     r = PRESETS["initial-conditions"].run()
-    assert r.success
-    assert np.abs(r.errors[-50:]).max() < 0.05
-    assert r.metrics()["P_theta_rel_error"] < 10.0
+    assert not r.success
+    assert r.message == "pitch tracking error exceeded 1.57 rad at t = 1.01 s"
 
 
 # ---------------------------------------------------------------- scenario files
