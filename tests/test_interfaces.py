@@ -284,9 +284,22 @@ def test_importing_heli3dof_is_light():
 def test_facade_exports_and_lazy_names():
     assert set(heli3dof.__all__) == {"__version__", *heli3dof._LAZY}
     assert heli3dof.HeliParams().M_h == 1.42 and "nominal" in heli3dof.presets()
-    assert set(heli3dof.controllers()) == set(heli3dof.make_controller.__globals__["CONTROLLERS"])
+    assert set(heli3dof.list_controllers()) == set(
+        heli3dof.make_controller.__globals__["CONTROLLERS"]
+    )
     with pytest.raises(AttributeError):
         heli3dof.no_such_name  # noqa: B018
+
+
+def test_facade_functions_have_real_signatures_and_the_old_calls_warn():
+    import inspect
+
+    assert "spec" in inspect.signature(heli3dof.sweep_rows).parameters
+    assert inspect.signature(heli3dof.list_controllers).parameters == {}
+    assert inspect.ismodule(heli3dof.controllers) and inspect.ismodule(heli3dof.sweep)
+    with pytest.warns(DeprecationWarning, match="heli3dof.list_controllers"):
+        assert heli3dof.controllers() == heli3dof.list_controllers()
+    assert heli3dof.presets() == heli3dof.list_presets()
 
 
 def test_facade_run_takes_dotted_paths_and_shortcuts(at_root):
@@ -312,7 +325,7 @@ def test_facade_compare_and_sweep(at_root, tmp_path):
         'name = "tiny"\nbase = "nominal"\ncontrollers = ["pid", "examples.my_controller:PD"]\n'
         'runs = 2\nseed = 1\n[vary]\n"plant.mass_factor" = { uniform = [0.9, 1.1] }\n'
     )
-    rows = heli3dof.sweep(spec, duration=1.0)
+    rows = heli3dof.sweep_rows(spec, duration=1.0)
     assert len(rows) == 4 and set(rows["controller"]) == {"pid", PD}
     assert rows["success"].all()
     # a user-controller row is exactly what its exported scenario gives
@@ -321,7 +334,7 @@ def test_facade_compare_and_sweep(at_root, tmp_path):
 
     spec_obj, text = sweep_spec(spec, {"duration": 1.0})
     assert "[scenario]" in text and "duration = 1.0" in text
-    again = heli3dof.sweep(spec_obj)
+    again = heli3dof.sweep_rows(spec_obj)
     assert again["sigma_e"].tolist() == rows["sigma_e"].tolist()
     row = rows[(rows["controller"] == PD) & (rows["run"] == 1)].iloc[0]
     alone = run_scenario(spec_obj, 1, PD).run()
@@ -331,7 +344,7 @@ def test_facade_compare_and_sweep(at_root, tmp_path):
 def test_list_controllers_gives_one_line_each(capsys):
     assert main(["list", "--controllers"]) == 0
     lines = capsys.readouterr().out.splitlines()
-    names = list(heli3dof.controllers())
+    names = list(heli3dof.list_controllers())
     assert [line.split()[0] for line in lines] == names
     assert all(len(line.split()) > 3 for line in lines)
 

@@ -7,13 +7,14 @@ touches nothing on disk)::
     result = heli3dof.run("nominal", "pid", **{"plant.M_h": 1.6})   # a SimResult
     df = result.to_pandas()                                          # units in df.attrs
     table = heli3dof.compare(["nominal", "sine"], ["adaptive", "pid"]).to_pandas()
-    rows = heli3dof.sweep("examples/sweep-grid.toml", runs=2)        # a DataFrame
-    heli3dof.presets(), heli3dof.controllers()                       # names → descriptions
+    rows = heli3dof.sweep_rows("examples/sweep-grid.toml", runs=2)   # a DataFrame
+    heli3dof.list_presets(), heli3dof.list_controllers()             # names → descriptions
     sys = heli3dof.linearize(heli3dof.HeliParams())                  # python-control
 
 See ``heli3dof.api`` for the functions and ``heli3dof.interop`` for python-control.
-``heli3dof.controllers`` and ``heli3dof.sweep`` are packages that are also callable (the
-facade's ``controllers()`` and ``sweep()``).
+``heli3dof.controllers`` and ``heli3dof.sweep`` are packages; calling them (the old
+``heli3dof.controllers()`` / ``heli3dof.sweep(...)``) still works for one version, with a
+``DeprecationWarning``.
 """
 
 from __future__ import annotations
@@ -27,11 +28,14 @@ __version__ = "0.1.0"
 _LAZY = {
     "run": ("api", "run"),
     "compare": ("api", "compare"),
-    "sweep": ("sweep", None),  # the package, callable: api.sweep
+    "sweep_rows": ("api", "sweep_rows"),
+    "sweep": ("sweep", None),  # the package (calling it is deprecated: sweep_rows)
     "load_scenario": ("api", "load_scenario"),
     "build_scenario": ("api", "build_scenario"),
-    "presets": ("api", "presets"),
-    "controllers": ("controllers", None),  # the package, callable: api.controllers
+    "list_presets": ("api", "list_presets"),
+    "presets": ("api", "list_presets"),  # the old name, kept
+    "list_controllers": ("api", "list_controllers"),
+    "controllers": ("controllers", None),  # the package (calling it is deprecated)
     "linearize": ("interop", "linearize"),
     "to_nlsys": ("interop", "to_nlsys"),
     "animate": ("animation", "animate"),
@@ -63,10 +67,13 @@ __all__ = [
     "__version__",
     "run",
     "compare",
+    "sweep_rows",
     "sweep",
     "load_scenario",
     "build_scenario",
+    "list_presets",
     "presets",
+    "list_controllers",
     "controllers",
     "linearize",
     "to_nlsys",
@@ -114,7 +121,16 @@ def __dir__() -> list[str]:
 
 if TYPE_CHECKING:  # pragma: no cover - for type checkers and IDEs
     from .animation import animate
-    from .api import build_scenario, compare, load_scenario, presets, run
+    from .api import (
+        build_scenario,
+        compare,
+        list_controllers,
+        list_presets,
+        load_scenario,
+        run,
+        sweep_rows,
+    )
+    from .api import list_presets as presets
     from .controllers.base import Controller, check_controller
     from .controllers.registry import make_controller
     from .errors import ConfigError, Heli3dofError, Heli3dofWarning

@@ -105,7 +105,7 @@ def run(
     """Simulate one closed loop and return its ``SimResult``.
 
     ``scenario``: a preset name (``heli3dof.presets()``), a scenario file or a ``Scenario``;
-    ``controller``: a registry name (``heli3dof.controllers()``), ``"module:Class"`` or a
+    ``controller``: a registry name (``heli3dof.list_controllers()``), ``"module:Class"`` or a
     ``Controller`` object (default: the scenario's); ``overrides``: dotted paths or
     keyword shortcuts (module docstring); ``python``: run a built-in controller in the
     plain-Python loop (bit-identical, slower).
@@ -202,7 +202,7 @@ def sweep_spec(spec: str | Path | SweepSpec, overrides=()) -> tuple[SweepSpec, s
     return from_dict(data, default_name=path.stem, search=(path.parent,)), text
 
 
-def sweep(
+def sweep_rows(
     spec: str | Path | SweepSpec,
     out: str | Path | None = None,
     *,
@@ -237,14 +237,14 @@ def sweep(
     return pd.concat(parts, ignore_index=True)
 
 
-def presets() -> dict[str, str]:
+def list_presets() -> dict[str, str]:
     """The scenario presets: name → description (``heli3dof list``)."""
     from .scenario import PRESETS
 
     return {name: s.description for name, s in PRESETS.items()}
 
 
-def controllers() -> dict[str, str]:
+def list_controllers() -> dict[str, str]:
     """The registry's controllers: name → one-line description (``heli3dof list
     --controllers``); any ``module:Class`` works too."""
     from .controllers.registry import CONTROLLERS, describe

@@ -2,6 +2,7 @@
 
 import sys
 import types
+import warnings
 
 from .adaptive import AdaptiveController
 from .adaptive_lab import AdaptiveLabController
@@ -19,13 +20,15 @@ __all__ = [
 
 
 class _CallableModule(types.ModuleType):
-    """This package, callable: ``heli3dof.controllers(...)`` is the facade's ``controllers`` (the
-    package and the function share the public name)."""
+    """Deprecated: this package was also callable as ``heli3dof.controllers(...)``; that form
+    warns and calls ``heli3dof.list_controllers`` for one more version."""
 
     def __call__(self, *args, **kwargs):
-        from .. import api
+        message = "heli3dof.controllers(...) is deprecated: call heli3dof.list_controllers(...)"
+        warnings.warn(message, DeprecationWarning, stacklevel=2)
+        from ..api import list_controllers
 
-        return api.controllers(*args, **kwargs)
+        return list_controllers(*args, **kwargs)
 
 
 sys.modules[__name__].__class__ = _CallableModule

@@ -3,6 +3,7 @@ to Parquet, a summary and figures."""
 
 import sys
 import types
+import warnings
 
 from .runner import SweepOutcome, run_sweep
 from .spec import SweepSpec, load
@@ -12,13 +13,15 @@ __all__ = ["SweepOutcome", "SweepSpec", "load", "read_rows", "run_sweep"]
 
 
 class _CallableModule(types.ModuleType):
-    """This package, callable: ``heli3dof.sweep(...)`` is the facade's ``sweep`` (the
-    package and the function share the public name)."""
+    """Deprecated: this package was also callable as ``heli3dof.sweep(...)``; that form
+    warns and calls ``heli3dof.sweep_rows`` for one more version."""
 
     def __call__(self, *args, **kwargs):
-        from .. import api
+        message = "heli3dof.sweep(...) is deprecated: call heli3dof.sweep_rows(...)"
+        warnings.warn(message, DeprecationWarning, stacklevel=2)
+        from ..api import sweep_rows
 
-        return api.sweep(*args, **kwargs)
+        return sweep_rows(*args, **kwargs)
 
 
 sys.modules[__name__].__class__ = _CallableModule
