@@ -34,7 +34,7 @@ from .smc import SMCController
 #: ψ̈_r of the yaw feedforward. Gains from a search against the targets with u2 chattering
 #: penalised, then rounded; K_θ dt = 0.15 < 2 · 0.088, so the sampled pitch loop is stable
 #: for the lightest plausible plant. T4 holds with each gain moved ±2 %; the disturbances
-#: run (T1/T2) and T5 do not (see tests/test_robust.py).
+#: run (T1/T2) and T5 do not (see tests/test_adaptive_robust.py).
 ROBUST = {
     "name": "adaptive-robust",
     "pitch_limit": 0.62,

@@ -80,7 +80,7 @@ def _robust_options_text(c) -> str:
         "2 p_min,θ, so the sampled pitch loop is stable for the lightest plausible plant "
         "(the earlier preset's K_θ = 35 drove mass-half into a ±20 N u2 limit cycle). T4 "
         "holds with each gain moved ±2 %; the disturbances run (T1, T2) and T5 do not "
-        "(`tests/test_robust.py`). Leakage (σ = "
+        "(`tests/test_adaptive_robust.py`). Leakage (σ = "
         f"{fmt(c.leakage)}), the pitch-rate limit ({fmt(c.pitch_rate_limit)} rad/s), the "
         f"feedforward low-pass (ω_f = {fmt(c.feedforward_bandwidth)} rad/s) and the "
         f"normalised gradient ({c.normalized_gradient}) exist but are off in the preset; θ* "
