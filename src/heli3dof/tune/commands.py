@@ -69,13 +69,23 @@ def add_parser(sub, parents) -> None:
     p.set_defaults(func=handle)
 
 
+def _sweep(path, overrides):
+    """The sweep file ``path`` with ``--set`` overrides applied to its base scenario."""
+    import dataclasses
+
+    from ..scenario.paths import override
+    from ..sweep.spec import load
+
+    spec = load(path)
+    return dataclasses.replace(spec, base=override(spec.base, overrides)) if overrides else spec
+
+
 def handle(args) -> int:
-    from ..api import sweep_spec
     from ..io import file_stem, jsonable
     from .result import holdout_lines
     from .study import tune_gains
 
-    spec, _ = sweep_spec(args.over, args.set or ())
+    spec = _sweep(args.over, args.set or ())
     out = Path(args.out or Path("tunes") / file_stem(args.controller, spec.name))
     argv = sys.argv[1:] if getattr(args, "argv", None) is None else args.argv
     result = tune_gains(
