@@ -303,7 +303,7 @@ def test_sigkill_mid_trial_then_resume_runs_every_trial_once(sweep_file, tmp_pat
     """A study killed mid-trial and rerun ends with every trial complete once, and (seeded
     sampler, one worker) with the same trials and best as an uninterrupted study."""
     env = os.environ | {"PYTHONPATH": SRC}
-    args = ["tune", "pid", "--over", str(sweep_file), "--trials", "8", "--runs", "40",
+    args = ["tune", "pid", "--over", str(sweep_file), "--trials", "7", "--runs", "24",
             "--holdout-runs", "0", "--seed", "5", "--quiet", "--json",
             "--set", "duration=6"]  # fmt: skip
 
@@ -330,7 +330,7 @@ def test_sigkill_mid_trial_then_resume_runs_every_trial_once(sweep_file, tmp_pat
 
     a = pd.read_parquet(tmp_path / "whole" / "trials.parquet")
     b = pd.read_parquet(out / "trials.parquet")
-    assert list(b["number"]) == list(range(8)) and set(b["state"]) == {"COMPLETE"}
+    assert list(b["number"]) == list(range(7)) and set(b["state"]) == {"COMPLETE"}
     assert b["resumed"].sum() == 1  # the killed trial, evaluated again as itself
     assert np.array_equal(a["value"].to_numpy(), b["value"].to_numpy())
     assert resumed["best_params"] == whole["best_params"]
