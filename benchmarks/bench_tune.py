@@ -91,8 +91,8 @@ def overhead(runs: int, trials: int) -> dict:
             sigma_c_weight=0.0, trials=trials, sampler="cmaes", seed=0, start="center",
             storage=f"sqlite:///{Path(tmp) / 'study.db'}", study="bench", penalty=1.0,
         )  # fmt: skip
-        study = st._open(setup, st._storage(setup.storage), st._per_trial_sampler("cmaes", 0),
-                         create=True)  # fmt: skip
+        sampler = st.per_trial_sampler("cmaes", 0)
+        study = st.open_study(setup, st.storage_for(setup.storage), sampler, create=True)
         draws = Draws(tspec)
         spent, spent_cpu = [], []
         evaluate = draws.evaluate

@@ -160,14 +160,14 @@ def test_objective_matches_the_sweep_rows_and_prices_lost_runs():
     b = draws.evaluate(pid, sigma_c_weight=0.0, penalty=1.0).costs
     assert np.array_equal(a, b)
     # a configuration the class rejects (no LQR gain) costs the penalty on every run
-    from heli3dof.tune.study import Setup, _evaluate
+    from heli3dof.tune.study import Setup, evaluate_params
 
     lqr = make_controller("lqr")
     space = space_for(lqr, {"r[0]": {"log-uniform": [1e-3, 1.0]}})
     ltspec = tuning_spec(spec, "lqr", 3)
     setup = Setup("lqr", lqr, space, ltspec, "mean", 0.0, 1, "tpe", 0, "default", None, "s",
                   penalty=3.0)  # fmt: skip
-    value, ev = _evaluate(setup, Draws(ltspec), {"r[0]": 1e-300})
+    value, ev = evaluate_params(setup, Draws(ltspec), {"r[0]": 1e-300})
     assert value == 3.0 and ev.kept == 0.0 and "no LQR gain" in ev.error
 
 

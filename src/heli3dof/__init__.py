@@ -39,7 +39,7 @@ _LAZY = {
     "linearize": ("interop", "linearize"),
     "to_nlsys": ("interop", "to_nlsys"),
     "animate": ("animation", "animate"),
-    "tune_gains": ("tune.study", "tune_gains"),
+    "tune_gains": ("tune.tuner", "tune_gains"),
     "Scenario": ("scenario.scenario", "Scenario"),
     "HeliParams": ("model.params", "HeliParams"),
     "Reference": ("model.references", "Reference"),
@@ -145,4 +145,4 @@ if TYPE_CHECKING:  # pragma: no cover - for type checkers and IDEs
     from .scenario.scenario import Scenario
     from .sim.engine import Limits, simulate, simulate_batch
     from .sim.result import BatchResult, SimResult
-    from .tune.study import tune_gains
+    from .tune.tuner import tune_gains

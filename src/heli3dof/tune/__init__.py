@@ -9,7 +9,8 @@ numbers) in one lane batch; Optuna (CMA-ES or TPE) proposes the candidates and k
 study in an RDB storage that a rerun resumes; the winner and the base configuration are then
 compared on held-out draws of another seed. Modules: ``space`` (what is tuned, within what
 bounds), ``objective`` (the cost of a configuration over the draws), ``study`` (the Optuna
-study, workers, resume, the held-out check), ``result`` (the files), ``commands`` (the CLI).
+study, its trials, resume, workers), ``tuner`` (``tune_gains`` and the held-out check),
+``result`` (the files), ``commands`` (the CLI).
 Optuna is the optional extra ``tune`` (``pip install 'heli3dof[tune]'``).
 """
 
@@ -19,7 +20,7 @@ import importlib
 
 _LAZY = {
     "Param": "space", "Space": "space", "space_for": "space",
-    "TuneResult": "study", "tune_gains": "study",
+    "TuneResult": "tuner", "tune_gains": "tuner",
 }  # fmt: skip
 __all__ = sorted(_LAZY)
 

@@ -83,7 +83,7 @@ def _sweep(path, overrides):
 def handle(args) -> int:
     from ..io import file_stem, jsonable
     from .result import holdout_lines
-    from .study import tune_gains
+    from .tuner import tune_gains
 
     spec = _sweep(args.over, args.set or ())
     out = Path(args.out or Path("tunes") / file_stem(args.controller, spec.name))
