@@ -239,6 +239,12 @@ def test_cli_writes_files_and_best_toml_runs(sweep_file, tmp_path, capsys):
                             "--json"], capsys)  # fmt: skip
     assert code == 0
     assert json.loads(stdout)["rows"][0]["sigma_e"] == pytest.approx(ran["metrics"]["sigma_e"])
+    # and a sweep file's [scenario] takes it: its runs use the tuned gains
+    from heli3dof.scenario import read_toml
+
+    data = {"name": "again", "scenario": read_toml(out / "best.toml"), "runs": 2, "seed": 1,
+            "vary": {"x0.eps": {"uniform": [-0.05, 0.05]}}}  # fmt: skip
+    assert from_dict(data).controller("pid") == scenario.controller
     # rerunning the same command resumes: nothing new to run, the same best
     code, stdout, _ = _cli(args, capsys)
     again = json.loads(stdout.strip().splitlines()[-1])
