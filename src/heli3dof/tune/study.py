@@ -83,7 +83,8 @@ def make_sampler(name: str, seed: int):
 
 def per_trial_sampler(name: str, seed: int):
     """A sampler that delegates to ``make_sampler(name, trial_seed(seed, n))`` for
-    trial n (module docstring)."""
+    trial n (module docstring), and records each trial's worker (host:pid) when the trial is
+    created."""
     optuna = optuna_module()
 
     class PerTrialSampler(optuna.samplers.BaseSampler):
@@ -106,6 +107,8 @@ def per_trial_sampler(name: str, seed: int):
             return self._for(trial).sample_independent(study, trial, param_name, param_distribution)
 
         def before_trial(self, study, trial):
+            # the trial's owner, recorded as soon as it exists (before its parameters)
+            study._storage.set_trial_user_attr(trial._trial_id, "worker", _worker_id())
             self._for(trial).before_trial(study, trial)
 
         def after_trial(self, study, trial, state, values):
@@ -321,8 +324,7 @@ def run_trials(study, setup: Setup, draws: Draws, progress=None) -> None:
     if len(_counted(study)) >= setup.trials:
         return
     while True:
-        trial = study.ask(distributions)
-        study._storage.set_trial_user_attr(trial._trial_id, "worker", _worker_id())
+        trial = study.ask(distributions)  # the sampler records the worker (before_trial)
         counted = _counted(study)
         rank = sum(t.number < trial.number for t in counted)
         if rank >= setup.trials:
