@@ -7,6 +7,7 @@ link lost); 130 Ctrl-C; 143 SIGTERM. The record is saved in every case but 2.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import json
 import sys
@@ -43,10 +44,8 @@ def _serve(args) -> int:
         for line in realtime_setup(cpu=0):
             print(line, file=sys.stderr, flush=True)
     signal.signal(signal.SIGTERM, _terminate)
-    try:
+    with contextlib.suppress(KeyboardInterrupt, Terminated):
         rig.serve()
-    except (KeyboardInterrupt, Terminated):
-        pass
     return 0
 
 
@@ -158,12 +157,15 @@ def add_parser(sub, parents) -> None:
     serve.set_defaults(func=_serve)
 
     hil = sub.add_parser("hil", parents=parents,
-                         help="run a controller on a rig in real time (udp://, quanser://)")  # fmt: skip
+                         help="run a controller on a rig in real time (udp, quanser)")  # fmt: skip
     hil.add_argument("scenario", metavar="PRESET_OR_FILE.toml")
     hil.add_argument("--rig", required=True, metavar="URI",
                      help="udp://HOST:PORT or quanser://CARD/ID (docs/rig.md)")  # fmt: skip
-    hil.add_argument("--controller", metavar="NAME",
-                     help="a registry name (heli3dof list --controllers) or module:Class")  # fmt: skip
+    hil.add_argument(
+        "--controller",
+        metavar="NAME",
+        help="a registry name (heli3dof list --controllers) or module:Class",
+    )
     hil.add_argument("--duration", type=float, metavar="S", help="seconds (the scenario's)")
     hil.add_argument("--out", default="hil", metavar="DIR",
                      help="write the record: CSV, JSON, figures (hil/)")  # fmt: skip

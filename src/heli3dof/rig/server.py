@@ -21,6 +21,7 @@ scenario's ``sensors.counts_per_rev`` (all > 0), the host estimates the rates.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import errno
 import ipaddress
@@ -145,10 +146,8 @@ class SimulatedRig:
     def _send(self, kind, address, *body, flags=0, stamp=0.0, seq=None) -> None:
         self._seq += 1
         seq = self._seq if seq is None else seq
-        try:
+        with contextlib.suppress(OSError):  # the host is gone: the watchdog's case
             self.sock.sendto(P.pack(kind, seq, stamp, *body, flags=flags), address)
-        except OSError:
-            pass  # the host is gone: its watchdog case
 
     def _welcome(self, address, hello: P.Frame, status: int) -> None:
         lo, hi = self.force_limits

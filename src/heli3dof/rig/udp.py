@@ -9,6 +9,7 @@ answering that measurement; ``safe`` a COMMAND with the SAFE flag; ``close`` a B
 
 from __future__ import annotations
 
+import contextlib
 import math
 import select
 import socket
@@ -105,8 +106,10 @@ class UdpRig(Rig):
     def _welcome(self, frame: P.Frame, fs: float) -> RigInfo:
         status, unit, _, rig_fs, period, c1, c2, c3, lo, hi = frame.body
         if status == P.REFUSED_FS:
-            raise ConfigError(f"the rig at {self.uri} runs at fs = {rig_fs:g} Hz and cannot "
-                              f"serve fs = {fs:g} Hz (set the scenario's fs to {rig_fs:g})")  # fmt: skip
+            raise ConfigError(
+                f"the rig at {self.uri} runs at fs = {rig_fs:g} Hz and cannot serve fs = "
+                f"{fs:g} Hz (set the scenario's fs to {rig_fs:g})"
+            )
         if status == P.REFUSED_BUSY:
             raise ConfigError(f"the rig at {self.uri} is busy with another host")
         valid = status == P.ACCEPTED and unit in P.UNIT_NAMES and min(c1, c2, c3) > 0
@@ -152,17 +155,13 @@ class UdpRig(Rig):
 
     def safe(self) -> None:
         if self.sock is not None:
-            try:
+            with contextlib.suppress(OSError):
                 self._send(P.COMMAND, self._answer, 0.0, 0.0, flags=P.FLAG_SAFE)
-            except OSError:
-                pass
 
     def close(self) -> None:
         if self.sock is not None:
-            try:
+            with contextlib.suppress(OSError):
                 self._send(P.BYE)
-            except OSError:
-                pass
             self.sock.close()
             self.sock = None
 
