@@ -174,14 +174,15 @@ class SimulatedRig:
         return True
 
     # ------------------------------------------------------------ serving
-    def serve(self, sessions: int | None = None) -> None:
-        """Serve until interrupted (or after ``sessions`` sessions)."""
+    def serve(self, sessions: int | None = None, stop=None) -> None:
+        """Serve until interrupted, or after ``sessions`` sessions, or once the
+        ``threading.Event`` ``stop`` is set (checked between sessions, every 0.1 s)."""
         self.event("serving", uri=self.uri, scenario=self.scenario.name, fs=self.scenario.fs,
                    realtime_factor=self.R, watchdog=self.watchdog)  # fmt: skip
         done = 0
         try:
-            while sessions is None or done < sessions:
-                if not select.select([self.sock], [], [], 0.5)[0]:
+            while (sessions is None or done < sessions) and not (stop and stop.is_set()):
+                if not select.select([self.sock], [], [], 0.1)[0]:
                     continue
                 data, address = self.sock.recvfrom(2048)
                 if self._accept_hello(data, address):

@@ -75,8 +75,9 @@ def clamp(u1: float, u2: float, low: float, high: float) -> tuple[float, float, 
     the clamp acted."""
     front, back = 0.5 * (u1 + u2), 0.5 * (u1 - u2)
     f, b = min(max(front, low), high), min(max(back, low), high)
-    clamped = f != front or b != back
-    return f + b, f - b, clamped
+    if f == front and b == back:
+        return u1, u2, False  # as the controller gave them, to the last bit
+    return f + b, f - b, True
 
 
 def finite(*values: float) -> bool:

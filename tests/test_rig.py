@@ -1,0 +1,385 @@
+"""The rig: its protocol, the simulated rig, hil's loop, supervisor and timing, and the
+fault paths (killed rig, killed host, Ctrl-C, failing controllers, bad input)."""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import json
+import math
+import os
+import re
+import select
+import signal
+import socket
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from heli3dof.cli import main
+from heli3dof.controllers import make_controller
+from heli3dof.errors import ConfigError
+from heli3dof.rig import protocol as P
+from heli3dof.rig.base import LinkLost, Measurement, Rig, RigInfo, open_rig
+from heli3dof.rig.hil import run_hil
+from heli3dof.rig.realtime import TimingRecord
+from heli3dof.rig.server import SimulatedRig, rig_scenario
+from heli3dof.rig.supervisor import Supervisor, clamp
+from heli3dof.rig.udp import UdpRig
+from heli3dof.scenario import preset
+from heli3dof.sim.status import Status
+from heli3dof.sim.stepper import SteppablePlant
+
+SRC = str(Path(__file__).resolve().parents[1] / "src")
+
+
+def lab(duration=2.0, controller="adaptive-lab", **changes):
+    """The realistic preset with ``controller``, ``duration`` [s] long."""
+    scenario = preset("realistic")
+    return dataclasses.replace(scenario, controller=make_controller(controller),
+                               duration=duration, **changes)  # fmt: skip
+
+
+# --------------------------------------------------------------------------- protocol
+
+
+BODIES = {
+    P.HELLO: (100.0,),
+    P.WELCOME: (P.ACCEPTED, P.UNIT_VOLT, 0, 100.0, 0.01, 4096, 8192, 4096, -24.0, 24.0),
+    P.COMMAND: (41, 1.25, -0.5),
+    P.MEASUREMENT: (-3, 70000, 12, P.CLIPPED | P.WATCHDOG, 0, 40),
+    P.BYE: (),
+}
+
+
+@pytest.mark.parametrize("kind", sorted(BODIES))
+def test_every_frame_round_trips_at_its_documented_size(kind):
+    data = P.pack(kind, 7, 1.5, *BODIES[kind], flags=1)
+    assert len(data) == P.SIZES[kind]
+    frame = P.unpack(data)
+    assert frame == P.Frame(kind, 1, 7, 1.5, BODIES[kind])
+    assert data[:4] == b"H3DR" and data[4:6] == P.VERSION.to_bytes(2, "little")
+
+
+def test_the_frame_layout_is_the_documented_one():
+    # docs/rig.md: COMMAND is header (20) + answers u32 + front f64 + back f64 + crc32 = 44
+    data = P.pack(P.COMMAND, 3, 2.0, 9, 1.5, -2.5)
+    assert P.SIZES == {P.HELLO: 32, P.WELCOME: 72, P.COMMAND: 44, P.MEASUREMENT: 44, P.BYE: 24}
+    assert int.from_bytes(data[8:12], "little") == 3
+    assert np.frombuffer(data[12:20], "<f8")[0] == 2.0
+    assert int.from_bytes(data[20:24], "little") == 9
+    assert tuple(np.frombuffer(data[24:40], "<f8")) == (1.5, -2.5)
+    import zlib
+
+    assert int.from_bytes(data[40:44], "little") == zlib.crc32(data[:40])
+
+
+def bad_frames():
+    good = P.pack(P.MEASUREMENT, 5, 0.05, 1, 2, 3, 0, 0, 0)
+    flipped = bytearray(good)
+    flipped[24] ^= 0x10
+    wrong_magic = bytearray(good)
+    wrong_magic[0] ^= 0xFF
+    return {
+        "corrupt": [bytes(flipped), good[:-1], bytes(wrong_magic), b"", good + b"\0"],
+        "version": [P.pack(P.MEASUREMENT, 6, 0.06, 1, 2, 3, 0, 0, 0, version=2)],
+        "unexpected": [P.pack(P.HELLO, 7, 0.0, 100.0)],
+    }
+
+
+def test_the_receiver_drops_and_counts_every_kind_of_bad_frame_and_accepts_the_rest():
+    peer = ("127.0.0.1", 5000)
+    rx = P.Receiver(kinds=(P.MEASUREMENT,), peer=peer)
+    for reason, frames in bad_frames().items():
+        for data in frames:
+            assert rx.accept(data, peer) is None, reason
+        assert getattr(rx.drops, reason) == len(frames)
+    m = [P.pack(P.MEASUREMENT, k, k / 100, k, 0, 0, 0, 0, 0) for k in range(4)]
+    assert rx.accept(m[1], ("127.0.0.1", 5001)) is None and rx.drops.foreign == 1
+    assert rx.accept(m[1], peer).seq == 1
+    assert rx.accept(m[1], peer) is None and rx.drops.duplicate == 1
+    assert rx.accept(m[0], peer) is None and rx.drops.out_of_order == 1
+    assert rx.accept(m[3], peer).seq == 3
+    assert rx.drops.total() == 10
+
+
+# --------------------------------------------------------------------------- fakes
+
+
+class PlantRig(Rig):
+    """The scenario's plant as a perfectly timed rig in this process: each ``read`` steps it
+    over one sample with the last command written (what ``rig serve`` does on the clock)."""
+
+    uri = "plant://"
+
+    def __init__(self, scenario, interrupt_at=None, lose_at=None):
+        self.plant = SteppablePlant(rig_scenario(scenario, horizon=scenario.duration + 1))
+        self.quanta = np.asarray(scenario.sensors.quanta())
+        self.counts_per_rev = scenario.sensors.counts_per_rev
+        self.command = (0.0, 0.0)
+        self.calls = []
+        self.interrupt_at, self.lose_at = interrupt_at, lose_at
+        self.fs = scenario.fs
+
+    def open(self, fs):
+        self.calls.append("open")
+        self.y = self.plant.reset()
+        return RigInfo(self.fs, 1e-3, self.counts_per_rev, "N", (-math.inf, math.inf))
+
+    def read(self, timeout):
+        sample = self.plant.k + (self.calls[-1] == "write")  # the sample this read returns
+        if sample == self.interrupt_at:
+            raise KeyboardInterrupt
+        if sample == self.lose_at:
+            raise LinkLost("gone")
+        if self.calls[-1] == "write":
+            self.y = self.plant.step(*self.command)
+        self.calls.append("read")
+        counts = tuple(int(round(self.y[a] / self.quanta[a])) for a in range(3))
+        q = 2 * np.pi / np.asarray(self.counts_per_rev, float)
+        return Measurement(self.plant.k, self.plant.t, np.asarray(counts) * q, counts)
+
+    def write(self, u1, u2):
+        self.calls.append("write")
+        self.command = (u1, u2)
+
+    def safe(self):
+        self.calls.append("safe")
+        self.command = (0.0, 0.0)
+
+    def close(self):
+        self.calls.append("close")
+
+
+@dataclasses.dataclass(frozen=True)
+class Failing:
+    """The adaptive-lab controller until ``at`` [s], then raising or NaN."""
+
+    at: float = 0.5
+    nan: bool = False
+    name: str = "failing"
+
+    def __post_init__(self):
+        object.__setattr__(self, "inner", make_controller("adaptive-lab"))
+        object.__setattr__(self, "signal_names", self.inner.signal_names)
+
+    def init(self, dt):
+        return self.inner.init(dt)
+
+    def step(self, t, y, ref, state):
+        u, state, signals = self.inner.step(t, y, ref, state)
+        if t >= self.at:
+            if not self.nan:
+                raise RuntimeError("sensor fusion diverged")
+            u = (math.nan, 0.0)
+        return u, state, signals
+
+
+# --------------------------------------------------------------------------- hil's loop
+
+
+def test_hil_on_a_perfectly_timed_rig_is_the_simulated_closed_loop_bit_for_bit():
+    scenario = lab(3.0)
+    offline = scenario.run()
+    run = run_hil(scenario, PlantRig(scenario))
+    assert run.outcome == "completed" and run.result.success and run.exit_code == 0
+    np.testing.assert_array_equal(run.result.u, offline.u)
+    # what the controller saw is the engine's measurement; x is the encoders' (no truth on a rig)
+    for name in ("y_eps", "y_psi", "y_theta", "y_deps", "y_dpsi", "y_dtheta"):
+        np.testing.assert_array_equal(run.result.signals[name], offline.signals[name])
+    rates = np.column_stack([offline.signals[f"y_d{a}"] for a in ("eps", "psi", "theta")])
+    np.testing.assert_array_equal(run.result.x[:, 3:], rates)
+    assert run.result.table()[0] == offline.table()[0]  # the CSV columns of a simulated run
+    assert run.timing["ticks"] == len(offline.t) and run.timing["samples_skipped"] == 0
+
+
+@pytest.mark.parametrize(("nan", "cause"), [(False, r"controller 'failing' raised RuntimeError "
+                                             r"at t = 0\.50 s: sensor fusion diverged"),
+                                            (True, r"controller output became non-finite at "
+                                             r"t = 0\.50 s")])  # fmt: skip
+def test_a_raising_or_nan_controller_stops_the_rig_with_its_cause(nan, cause):
+    scenario = dataclasses.replace(lab(2.0), controller=Failing(nan=nan))
+    rig = PlantRig(scenario)
+    run = run_hil(scenario, rig)
+    assert run.outcome == "lost" and run.exit_code == 3 and not run.result.success
+    assert re.fullmatch(cause, run.result.message)
+    assert run.result.t_fail == pytest.approx(0.5) and len(run.result.t) == 50
+    assert rig.calls[-2:] == ["safe", "close"] and rig.command == (0.0, 0.0)
+    assert rig.calls.count("write") == 50  # nothing written at or after the failure
+
+
+def test_ctrl_c_and_a_lost_link_stop_safely_with_the_record_kept():
+    scenario = lab(2.0)
+    rig = PlantRig(scenario, interrupt_at=80)
+    run = run_hil(scenario, rig)
+    assert (run.outcome, run.exit_code) == ("interrupted", 130)
+    assert run.result.message == "interrupted (Ctrl-C) at t = 0.80 s" and len(run.result.t) == 80
+    assert rig.calls[-2:] == ["safe", "close"]
+    rig = PlantRig(scenario, lose_at=120)
+    run = run_hil(scenario, rig)
+    assert (run.outcome, run.exit_code) == ("lost", 3)
+    assert run.result.message == "rig link lost at t = 1.20 s" and len(run.result.t) == 120
+    assert rig.calls[-2:] == ["safe", "close"]
+
+
+def test_the_supervisor_stops_a_rig_run_by_the_engines_loss_of_control_rule():
+    # a tight roll envelope: the offline run and the rig run stop at the same sample
+    from heli3dof.sim.engine import Limits
+
+    scenario = lab(6.0, limits=Limits(max_roll=0.1))
+    offline = scenario.run()
+    assert not offline.success and offline.message.startswith("roll angle left its bound")
+    run = run_hil(scenario, PlantRig(scenario))
+    assert (run.outcome, run.exit_code) == ("lost", 3)
+    assert run.result.message.startswith("roll angle left its bound")
+    # the rig sees the encoder angle, a sample late (the sensors' delay)
+    assert 0 <= run.result.t_fail - offline.t_fail <= 0.02 + 1e-9
+
+
+def test_supervisor_rules_and_the_command_clamp():
+    scenario = preset("realistic")
+    sup = Supervisor(scenario, 0.01, (0.002, 0.002))
+    y = np.zeros(6)
+    assert sup.state(y, 0) is Status.COMPLETED
+    assert sup.state(np.r_[1.6, 0, 0, 0, 0, 0], 0) is Status.ROLL_BOUND
+    assert sup.state(np.r_[0, 0, -1.6, 0, 0, 0], 0) is Status.PITCH_BOUND
+    assert sup.state(np.r_[0, 0, 0, 0, 51.0, 0], 0) is Status.RATE_BOUND
+    assert sup.state(np.r_[np.nan, 0, 0, 0, 0, 0], 0) is Status.NON_FINITE_STATE
+    on_stop = np.r_[0.554 - 0.001, 0, 0, 0, 0, 0]  # within the band of the roll stop
+    assert all(sup.state(on_stop, k) is Status.COMPLETED for k in range(100))
+    assert sup.state(on_stop, 100) is Status.ROLL_STOP  # 1 s at 100 Hz
+    assert sup.errors(np.r_[0.0, 2.0, 0, 0, 0, 0], np.zeros(6), 0.0) is Status.YAW_ERROR
+    assert sup.errors(y, np.zeros(6), 1.6) is Status.PITCH_ERROR
+    u1, u2, clamped = clamp(30.0, 10.0, -5.0, 12.0)  # front 20 → 12, back 10
+    assert (u1, u2, clamped) == (22.0, 2.0, True)
+    assert clamp(4.0, 1.0, -5.0, 12.0) == (4.0, 1.0, False)
+
+
+def test_timing_statistics_from_known_instants():
+    rec = TimingRecord(t0=100.0, period=0.01)
+    for k in range(100):  # every 10th tick wakes 3 ms late and writes after the next deadline
+        late = 0.003 if k % 10 == 0 else 0.0
+        write = 0.012 if k % 10 == 0 else 0.001
+        due = 100.0 + k * 0.01
+        rec.add(k, due + late, due + late + 1e-4, due + late + 3e-4, due + write)
+    s = rec.stats()
+    assert s["ticks"] == 100 and s["deadline_misses"] == 10
+    assert s["jitter_p50_s"] == pytest.approx(0.0, abs=1e-12)
+    assert s["jitter_max_s"] == pytest.approx(0.003)
+    assert s["compute_p99_s"] == pytest.approx(2e-4)
+    rec.anchor(0, 99.999)  # a sample that came early moves the grid
+    assert rec.deadline(3) == pytest.approx(99.999 + 0.03)
+
+
+def test_hil_refuses_a_scenario_a_rig_cannot_measure():
+    with pytest.raises(ConfigError, match="rig gives encoder angles only"):
+        run_hil(dataclasses.replace(preset("nominal"), duration=1.0), PlantRig(lab()))
+
+
+# --------------------------------------------------------------------------- bad input
+
+
+def run_cli(*argv):
+    return subprocess.run([sys.executable, "-m", "heli3dof.cli", *argv], capture_output=True,
+                          text=True, timeout=90, env={**os.environ, "PYTHONPATH": SRC})  # fmt: skip
+
+
+@pytest.mark.parametrize(
+    ("uri", "message"),
+    [("tcp://127.0.0.1:1", "unknown scheme 'tcp'; valid: udp, quanser"),
+     ("udp://127.0.0.1", "expected udp://HOST:PORT"), ("127.0.0.1:18950", "not a rig URI")],
+)  # fmt: skip
+def test_bad_rig_uris_are_one_line_errors(uri, message, capsys):
+    assert main(["hil", "--rig", uri, "realistic", "--duration", "1", "--out", "/nonexistent"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("heli3dof: error: ") and message in err
+
+
+def free_port():
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_no_rig_listening_is_a_one_line_error(tmp_path, capsys):
+    code = main(["hil", "--rig", f"udp://127.0.0.1:{free_port()}", "realistic", "--duration",
+                 "1", "--out", str(tmp_path)])  # fmt: skip
+    err = capsys.readouterr().err
+    assert code == 2 and err.count("\n") == 1 and "no rig answers at udp://127.0.0.1:" in err
+    assert not list(tmp_path.iterdir())
+
+
+@contextlib.contextmanager
+def fake_rig(reply):
+    """A UDP socket answering each datagram with ``reply(frame_bytes)`` (None: silence)."""
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sock.bind(("127.0.0.1", 0))
+    stop = threading.Event()
+
+    def serve():
+        while not stop.is_set():
+            if select.select([sock], [], [], 0.05)[0]:
+                data, address = sock.recvfrom(2048)
+                answer = reply(data)
+                if answer:
+                    sock.sendto(answer, address)
+
+    thread = threading.Thread(target=serve, daemon=True)
+    thread.start()
+    try:
+        yield sock.getsockname()[1]
+    finally:
+        stop.set()
+        thread.join(2)
+        sock.close()
+
+
+def test_a_rig_of_another_protocol_version_is_a_one_line_error(tmp_path, capsys):
+    welcome = P.pack(P.WELCOME, 1, 0.0, *BODIES[P.WELCOME], version=2)
+    with fake_rig(lambda data: welcome) as port:
+        code = main(["hil", "--rig", f"udp://127.0.0.1:{port}", "realistic", "--duration", "1",
+                     "--out", str(tmp_path)])  # fmt: skip
+    err = capsys.readouterr().err
+    assert code == 2 and err.count("\n") == 1
+    assert "speaks protocol version 2; this heli3dof speaks version 1" in err
+
+
+def test_a_rig_refuses_a_sample_rate_it_cannot_serve(tmp_path, capsys):
+    rig = SimulatedRig(lab(), port=0, realtime_factor=10, out=open(os.devnull, "w"))  # noqa: SIM115
+    stop = threading.Event()
+    thread = threading.Thread(target=rig.serve, kwargs={"stop": stop}, daemon=True)
+    thread.start()
+    try:
+        port = rig.address[1]
+        code = main(["hil", "--rig", f"udp://127.0.0.1:{port}", "realistic", "--set", "fs=200",
+                     "--duration", "1", "--out", str(tmp_path)])  # fmt: skip
+    finally:
+        stop.set()
+        thread.join(3)
+    assert not thread.is_alive() and rig.events[-1]["event"] == "stopped"
+    err = capsys.readouterr().err
+    assert code == 2 and err.count("\n") == 1
+    assert "runs at fs = 100 Hz and cannot serve fs = 200 Hz" in err
+    with pytest.raises(ConfigError, match=r"fs × realtime-factor = 100 × 30 = 3000 Hz"):
+        SimulatedRig(lab(), port=0, realtime_factor=30)
+    with pytest.raises(ConfigError, match=r"sensors.counts_per_rev is \(0, 0, 0\)"):
+        SimulatedRig(preset("nominal"), port=0)
+
+
+def test_serving_on_a_busy_port_is_a_one_line_error():
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as busy:
+        busy.bind(("127.0.0.1", 0))
+        port = busy.getsockname()[1]
+        with pytest.raises(ConfigError, match=f"--port {port}: the UDP port is busy"):
+            SimulatedRig(lab(), port=port)
+
+
+def test_open_rig_names_the_backends():
+    assert isinstance(open_rig("udp://127.0.0.1:18950"), UdpRig)
+    with pytest.raises(ConfigError, match="unknown scheme"):
+        open_rig("serial:///dev/ttyUSB0")
