@@ -383,3 +383,189 @@ def test_open_rig_names_the_backends():
     assert isinstance(open_rig("udp://127.0.0.1:18950"), UdpRig)
     with pytest.raises(ConfigError, match="unknown scheme"):
         open_rig("serial:///dev/ttyUSB0")
+
+
+# --------------------------------------------------------------------------- processes
+
+R = 10  # real-time factor: 20 s of rig time in about 2 s
+RT = ["--realtime-priority"]  # SCHED_FIFO where permitted (a line says when not)
+
+
+def env():
+    return {**os.environ, "PYTHONPATH": SRC}
+
+
+@contextlib.contextmanager
+def serving(tmp_path, *extra, name="rig"):
+    """``heli3dof rig serve realistic`` on a free loopback port; yields (process, port, log)."""
+    log = tmp_path / f"{name}.jsonl"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "heli3dof.cli", "rig", "serve", "realistic", "--port", "0",
+         "--realtime-factor", str(R), "--log", str(log), *RT, *extra],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env(),
+    )  # fmt: skip
+    try:
+        end, port = time.monotonic() + 90, None
+        while port is None and time.monotonic() < end and proc.poll() is None:
+            if select.select([proc.stdout], [], [], 1.0)[0]:
+                found = re.search(r"serving uri=udp://127\.0\.0\.1:(\d+)", proc.stdout.readline())
+                port = int(found.group(1)) if found else None
+        assert port is not None, proc.stderr.read() if proc.poll() is not None else "no port"
+        yield proc, port, log
+    finally:
+        if proc.poll() is None:
+            proc.terminate()
+        try:
+            proc.wait(10)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait(10)
+        proc.stdout.close()
+        proc.stderr.close()
+
+
+def hil(port, out, *extra, duration=20):
+    return subprocess.Popen(
+        [sys.executable, "-m", "heli3dof.cli", "hil", "--rig", f"udp://127.0.0.1:{port}",
+         "realistic", "--controller", "adaptive-lab", "--duration", str(duration), "--out",
+         str(out), "--json", *RT, *extra],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env(),
+    )  # fmt: skip
+
+
+def events(log, after=0):
+    """The rig's log events (JSON lines), from the ``after``-th session on."""
+    if not log.exists():
+        return []
+    rows = [json.loads(line) for line in log.read_text().splitlines()]
+    starts = [i for i, e in enumerate(rows) if e["event"] == "session"]
+    return rows[starts[after]:] if len(starts) > after else []  # fmt: skip
+
+
+def wait_for(predicate, seconds):
+    end = time.monotonic() + seconds
+    while time.monotonic() < end:
+        if value := predicate():
+            return value
+        time.sleep(0.02)
+    return None
+
+
+def finish(proc, seconds=90):
+    try:
+        out, err = proc.communicate(timeout=seconds)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+    return proc.returncode, out, err
+
+
+@pytest.fixture(scope="module")
+def rig_server(tmp_path_factory):
+    with serving(tmp_path_factory.mktemp("rig"), "--watchdog", "0.04") as served:
+        yield served
+
+
+@pytest.mark.slow
+def test_serve_and_hil_run_the_lab_controller_like_the_simulation(rig_server, tmp_path):
+    proc, port, log = rig_server
+    code, out, err = finish(hil(port, tmp_path))
+    assert code == 0, err
+    summary = json.loads(out)
+    assert summary["success"] is True and summary["outcome"] == "completed"
+    offline = lab(20.0).run()
+    ratio = summary["sigma_e"] / offline.metrics()["sigma_e"]
+    assert 1 / 1.5 <= ratio <= 1.5, ratio  # the rig's x is the encoders', the run's the truth
+    csv = tmp_path / "realistic-adaptive-lab.csv"
+    header = csv.read_text().splitlines()[0]
+    assert header == ",".join(offline.table()[0])  # the columns of `heli3dof run --out`
+    data = np.loadtxt(csv, delimiter=",", skiprows=1)
+    assert data.shape[0] == len(offline.t)
+    # up to the first sample the rig held a late command, the loop is the simulated one
+    session = events(log, after=-1)
+    idle = next(e for e in session if e["event"] == "idle")
+    first_late = idle["first_late"] or len(offline.t)
+    cols = offline.table()[0]
+    u = data[:, [cols.index("u1"), cols.index("u2")]]
+    np.testing.assert_allclose(u[: first_late - 1], offline.u[: first_late - 1], rtol=1e-9,
+                               atol=1e-9)  # fmt: skip
+    assert first_late > 1 or idle["late"] > 0
+    timing = summary["timing"]
+    assert timing["ticks"] + timing["samples_skipped"] == len(offline.t)
+    assert {"jitter_p50_s", "jitter_p99_s", "jitter_max_s", "compute_p99_s"} <= set(timing)
+    assert (tmp_path / "realistic-adaptive-lab-timing.png").stat().st_size > 0
+
+
+@pytest.mark.slow
+def test_ctrl_c_zeroes_the_motors_saves_the_record_and_exits_130(rig_server, tmp_path):
+    proc, port, log = rig_server
+    sessions = len([e for e in events(log) if e["event"] == "session"])
+    host = hil(port, tmp_path)
+    try:
+        assert wait_for(lambda: len(events(log, after=sessions)) > 0, 60), "no session"
+        time.sleep(0.5)
+        host.send_signal(signal.SIGINT)
+        code, out, err = finish(host)
+    finally:
+        if host.poll() is None:
+            host.kill()
+    assert code == 130, err
+    summary = json.loads(out)
+    assert summary["message"].startswith("interrupted (Ctrl-C) at t = ")
+    rows = np.loadtxt(tmp_path / "realistic-adaptive-lab.csv", delimiter=",", skiprows=1)
+    assert 0 < rows.shape[0] < 2000
+    ended = wait_for(lambda: [e["event"] for e in events(log, after=sessions)][1:], 5)
+    assert ended[0] == "bye"  # the host turned the motors off and left; no watchdog needed
+
+
+@pytest.mark.slow
+def test_a_killed_host_has_the_rigs_watchdog_zero_the_motors_within_50_ms(rig_server, tmp_path):
+    proc, port, log = rig_server
+    sessions = len([e for e in events(log) if e["event"] == "session"])
+    host = hil(port, tmp_path)
+    try:
+        assert wait_for(lambda: len(events(log, after=sessions)) > 0, 60), "no session"
+        time.sleep(0.5)
+        host.kill()
+        host.wait(10)
+    finally:
+        if host.poll() is None:
+            host.kill()
+    dog = wait_for(lambda: [e for e in events(log, after=sessions) if e["event"] == "watchdog"], 5)
+    assert dog, events(log, after=sessions)
+    gap = dog[0]["expired_wall"] - dog[0]["last_command_wall"]
+    assert 0.04 <= gap <= 0.05  # --watchdog 0.04: not before, and within 50 ms
+    assert dog[0]["t"] > 0.5 * R * 0.5  # it ran a while before the kill
+
+
+@pytest.mark.slow
+def test_a_killed_rig_stops_hil_within_3_periods_with_the_record_saved(tmp_path):
+    with serving(tmp_path, name="doomed") as (rig, port, log):
+        host = hil(port, tmp_path)
+        try:
+            assert wait_for(lambda: len(events(log)) > 0, 60), "no session"
+            time.sleep(0.5)
+            rig.kill()
+            code, out, err = finish(host)
+        finally:
+            if host.poll() is None:
+                host.kill()
+    assert code == 3, err
+    summary = json.loads(out)
+    assert re.fullmatch(r"rig link lost at t = \d+\.\d\d s", summary["message"])
+    period = summary["timing"]["period_s"]
+    assert summary["timing"]["link_lost_after_s"] <= 3 * period + 1e-3
+    rows = np.loadtxt(tmp_path / "realistic-adaptive-lab.csv", delimiter=",", skiprows=1)
+    assert 0 < rows.shape[0] < 2000
+    assert rows[-1, 0] == pytest.approx(summary["t_fail"] - 0.01)
+
+
+@pytest.mark.slow
+def test_serving_on_a_busy_port_exits_2_with_one_line(tmp_path):
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as busy:
+        busy.bind(("127.0.0.1", 0))
+        port = busy.getsockname()[1]
+        done = run_cli("rig", "serve", "realistic", "--port", str(port))
+    assert done.returncode == 2 and done.stdout == ""
+    assert done.stderr == f"heli3dof: error: --port {port}: the UDP port is busy on 127.0.0.1\n"

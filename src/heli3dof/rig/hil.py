@@ -118,7 +118,8 @@ def run_hil(scenario, rig: Rig, *, duration: float | None = None,
     signals = np.zeros((n, len(controller.signal_names)))
     aux = np.full((n, len(AUX_NAMES)), np.nan)
     status, cause, outcome = Status.COMPLETED, None, "completed"
-    k = skipped = 0
+    k = skipped = last = 0
+    silence = last_arrival = None
     timing = None
     gc_was = gc.isenabled()
     with session(rig, fs) as info:
@@ -137,13 +138,13 @@ def run_hil(scenario, rig: Rig, *, duration: float | None = None,
             tick = 0
             while k < n:
                 if tick > 0:
-                    due = timing.deadline(k)
                     if not rig.paced:
-                        sleep_until(due)
+                        sleep_until(timing.deadline(k))
                     wake = time.monotonic()
-                    m = rig.read(max(due + LINK_PERIODS * period - wake, 0.0))
-                after_read = time.monotonic()
-                sample = m.seq if rig.paced else k
+                    lost = timing.deadline(last) + LINK_PERIODS * period  # 3 periods of silence
+                    m = rig.read(max(lost - wake, 0.0))
+                after_read = last_arrival = time.monotonic()
+                sample = last = m.seq if rig.paced else k
                 if sample >= n:
                     break
                 if sample > k:  # the rig's samples k … sample - 1 went by unseen: held
@@ -196,6 +197,7 @@ def run_hil(scenario, rig: Rig, *, duration: float | None = None,
                 tick += 1
         except LinkLost:
             cause, outcome = f"rig link lost at t = {k * dt:.2f} s", "lost"
+            silence = time.monotonic() - last_arrival
         except KeyboardInterrupt:
             cause, outcome = f"interrupted (Ctrl-C) at t = {k * dt:.2f} s", "interrupted"
         except Terminated:
@@ -221,6 +223,7 @@ def run_hil(scenario, rig: Rig, *, duration: float | None = None,
     )  # fmt: skip
     stats = timing.stats() if timing is not None else TimingRecord(0.0, 0.0).stats()
     stats["samples_skipped"] = skipped
+    stats["link_lost_after_s"] = silence  # from the last measurement's arrival
     rig_info = {"uri": rig.uri, "fs": info.fs, "period_s": info.period, "unit": info.unit,
                 "counts_per_rev": list(info.counts_per_rev), "limits": list(info.limits),
                 "force_limits": [low, high]}  # fmt: skip
