@@ -569,3 +569,193 @@ def test_serving_on_a_busy_port_exits_2_with_one_line(tmp_path):
         done = run_cli("rig", "serve", "realistic", "--port", str(port))
     assert done.returncode == 2 and done.stdout == ""
     assert done.stderr == f"heli3dof: error: --port {port}: the UDP port is busy on 127.0.0.1\n"
+
+
+# --------------------------------------------------------------------------- quanser
+
+FAKE_HARDWARE = '''
+"""A stand-in for Quanser's quanser.hardware with the documented signatures: it records
+every call and, when SIMULATOR is set, answers task_read_encoder from it."""
+import numpy as np
+
+CALLS = []
+SIMULATOR = None  # callable(volts (2,)) -> counts (3,), one sample per call
+FAIL_ON = None  # the method name that raises HILError
+
+
+class HILError(Exception):
+    def get_error_message(self):
+        return "card says no"
+
+
+class Clock:
+    HARDWARE_CLOCK_0 = 0
+
+
+class HIL:
+    INFINITE = -1
+
+    def __init__(self):
+        self.volts = np.zeros(2)
+
+    def _call(self, name, *args):
+        CALLS.append((name, *args))
+        if name == FAIL_ON:
+            raise HILError(name)
+
+    def open(self, card_type, card_identifier):
+        self._call("open", card_type, card_identifier)
+
+    def close(self):
+        self._call("close")
+
+    def write_analog(self, channels, num_channels, buffer):
+        self._call("write_analog", tuple(int(c) for c in channels), num_channels,
+                   tuple(float(v) for v in buffer))
+        self.volts = np.array(buffer[:num_channels], float)
+
+    def set_encoder_counts(self, channels, num_channels, buffer):
+        self._call("set_encoder_counts", tuple(int(c) for c in channels), num_channels,
+                   tuple(int(v) for v in buffer))
+
+    def watchdog_set_analog_expiration_state(self, channels, num_channels, voltages):
+        self._call("watchdog_set_analog_expiration_state", tuple(int(c) for c in channels),
+                   num_channels, tuple(float(v) for v in voltages))
+
+    def watchdog_start(self, timeout):
+        self._call("watchdog_start", timeout)
+
+    def watchdog_reload(self):
+        self._call("watchdog_reload")
+        return 1
+
+    def watchdog_stop(self):
+        self._call("watchdog_stop")
+
+    def task_create_encoder_reader(self, samples_in_buffer, channels, num_channels):
+        self._call("task_create_encoder_reader", samples_in_buffer,
+                   tuple(int(c) for c in channels), num_channels)
+        return "task"
+
+    def task_start(self, task, clock, frequency, num_samples):
+        self._call("task_start", task, clock, frequency, num_samples)
+
+    def task_read_encoder(self, task, num_samples, buffer):
+        self._call("task_read_encoder", task, num_samples)
+        buffer[:] = SIMULATOR(self.volts) if SIMULATOR else 0
+        return num_samples
+
+    def task_stop(self, task):
+        self._call("task_stop", task)
+
+    def task_delete(self, task):
+        self._call("task_delete", task)
+'''
+
+
+@pytest.fixture
+def hardware(tmp_path, monkeypatch):
+    """The fake quanser.hardware importable for this test."""
+    package = tmp_path / "fake" / "quanser"
+    package.mkdir(parents=True)
+    (package / "__init__.py").write_text("")
+    (package / "hardware.py").write_text(FAKE_HARDWARE)
+    monkeypatch.syspath_prepend(str(tmp_path / "fake"))
+    for name in ("quanser", "quanser.hardware"):
+        monkeypatch.delitem(sys.modules, name, raising=False)
+    import quanser.hardware
+
+    yield quanser.hardware
+    for name in ("quanser", "quanser.hardware"):
+        sys.modules.pop(name, None)
+
+
+def test_quanser_uris_and_options_are_checked():
+    rig = open_rig("quanser://q8_usb/0@tcpip://localhost:18950?signs=1,-1,1&gain=3")
+    assert (rig.card_type, rig.identifier) == ("q8_usb", "0@tcpip://localhost:18950")
+    assert rig.signs == (1, -1, 1) and rig.gain == (3.0,) and rig.encoders == (2, 0, 1)
+    for uri, message in [("quanser://q8_usb", "expected quanser://CARD/ID"),
+                         ("quanser://q8_usb/0?speed=3", "unknown option 'speed'"),
+                         ("quanser://q8_usb/0?signs=1,2,1", "each sign is 1 or -1"),
+                         ("quanser://q8_usb/0?outputs=0,0", "distinct channel numbers"),
+                         ("quanser://q8_usb/0?counts=4096", "expected 3 int")]:  # fmt: skip
+        with pytest.raises(ConfigError, match=message):
+            open_rig(uri)
+
+
+def test_quanser_without_its_sdk_is_a_one_line_error(monkeypatch, tmp_path, capsys):
+    monkeypatch.setitem(sys.modules, "quanser", None)  # import quanser.hardware fails
+    code = main(["hil", "--rig", "quanser://q8_usb/0", "quanser-nominal", "--controller",
+                 "adaptive-lab", "--duration", "1", "--out", str(tmp_path)])  # fmt: skip
+    err = capsys.readouterr().err
+    assert code == 2 and err.count("\n") == 1 and "not on PyPI: install the Quanser SDK" in err
+
+
+def test_quanser_backend_calls_units_signs_and_shutdown_order(hardware):
+    scenario = dataclasses.replace(preset("quanser-nominal"), duration=0.03,
+                                   controller=make_controller("adaptive-lab"))  # fmt: skip
+    rig = open_rig("quanser://q8_usb/0?signs=1,1,-1&output_signs=1,-1&gain=3&vmax=20"
+                   "&offsets=-0.5,0,0&watchdog=0.2")  # fmt: skip
+    hardware.SIMULATOR = lambda volts: np.array([0, 0, 0], np.int32)
+    run = run_hil(scenario, rig)
+    assert run.outcome == "completed"
+    calls = [c[0] for c in hardware.CALLS]
+    assert calls[:8] == ["open", "write_analog", "watchdog_set_analog_expiration_state",
+                         "set_encoder_counts", "watchdog_start", "task_create_encoder_reader",
+                         "task_start", "task_read_encoder"]  # fmt: skip
+    assert hardware.CALLS[0] == ("open", "q8_usb", "0")
+    assert hardware.CALLS[2] == ("watchdog_set_analog_expiration_state", (0, 1), 2, (0.0, 0.0))
+    assert hardware.CALLS[4] == ("watchdog_start", 0.2)
+    assert hardware.CALLS[5] == ("task_create_encoder_reader", 10, (2, 0, 1), 3)
+    assert hardware.CALLS[6] == ("task_start", "task", 0, 100.0, -1)
+    # every write reloads the watchdog just before it; the end: zeros, then the task, the
+    # watchdog and the card
+    body = calls[7:-5]
+    assert body == ["task_read_encoder", "watchdog_reload", "write_analog"] * 4  # 4 samples
+    assert calls[-5:] == ["write_analog", "task_stop", "task_delete", "watchdog_stop", "close"]
+    assert hardware.CALLS[-5][3] == (0.0, 0.0)
+    # the units: V = F / K_f / gain, each output's sign applied; the angles: offsets and signs
+    kf = scenario.extensions.thrust_constant
+    writes = [c for c in hardware.CALLS if c[0] == "write_analog"][1:-1]
+    for (_, channels, n, volts), u in zip(writes, run.result.u, strict=True):
+        front, back = np.clip([(u[0] + u[1]) / 2 / kf, (u[0] - u[1]) / 2 / kf], -20, 20)
+        assert channels == (0, 1) and n == 2
+        assert volts == pytest.approx((front / 3, -back / 3), rel=1e-12)
+    assert run.result.x[0, :3] == pytest.approx([-0.5, 0.0, 0.0])
+
+
+def test_hil_through_the_quanser_backend_closes_the_simulated_loop(hardware):
+    # the fake card wired to the quanser-nominal plant, with its pitch encoder and back motor
+    # wired backwards: the options put them right, and the loop is the simulation's
+    scenario = dataclasses.replace(preset("quanser-nominal"), duration=2.0,
+                                   controller=make_controller("adaptive-lab"))  # fmt: skip
+    offline = scenario.run()
+    plant = SteppablePlant(rig_scenario(scenario, horizon=3.0))
+    quanta = np.asarray(scenario.sensors.quanta())
+    kf = scenario.extensions.thrust_constant
+    state = {"y": plant.reset(), "started": False}
+
+    def card(volts):
+        if state["started"]:
+            front, back = 2.0 * volts[0] * kf, -2.0 * volts[1] * kf  # gain 2, back reversed
+            state["y"] = plant.step(front + back, front - back)
+        state["started"] = True
+        counts = np.rint(state["y"][:3] / quanta).astype(np.int32)
+        counts[2] = -counts[2]
+        return counts
+
+    hardware.SIMULATOR = card
+    rig = open_rig("quanser://q8_usb/0?signs=1,1,-1&output_signs=1,-1&gain=2&vmax=1000")
+    run = run_hil(scenario, rig)
+    assert run.outcome == "completed"
+    np.testing.assert_allclose(run.result.u, offline.u, rtol=1e-9, atol=1e-9)
+
+
+def test_a_failing_card_is_closed_and_named(hardware, tmp_path, capsys):
+    hardware.FAIL_ON = "task_start"
+    code = main(["hil", "--rig", "quanser://q8_usb/0", "quanser-nominal", "--controller",
+                 "adaptive-lab", "--duration", "1", "--out", str(tmp_path)])  # fmt: skip
+    err = capsys.readouterr().err
+    assert code == 2 and err == "heli3dof: error: quanser://q8_usb/0: card says no\n"
+    calls = [c[0] for c in hardware.CALLS]
+    assert calls[-5:] == ["task_start", "task_stop", "task_delete", "watchdog_stop", "close"]
