@@ -759,3 +759,33 @@ def test_a_failing_card_is_closed_and_named(hardware, tmp_path, capsys):
     assert code == 2 and err == "heli3dof: error: quanser://q8_usb/0: card says no\n"
     calls = [c[0] for c in hardware.CALLS]
     assert calls[-5:] == ["task_start", "task_stop", "task_delete", "watchdog_stop", "close"]
+
+
+# --------------------------------------------------------------------------- replay
+
+
+def test_replay_of_a_perfectly_timed_rig_run_shows_no_gap(tmp_path, capsys):
+    from heli3dof.rig.commands import save_run
+
+    scenario = lab(3.0)
+    run = run_hil(scenario, PlantRig(scenario))
+    files = save_run(run, scenario, tmp_path)
+    assert [Path(f).name for f in files] == [
+        "realistic-adaptive-lab.csv", "realistic-adaptive-lab.json",
+        "realistic-adaptive-lab.png", "realistic-adaptive-lab-timing.png",
+    ]  # fmt: skip
+    assert main(["replay", str(tmp_path), "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    # the CSV keeps 10 digits: the gap is that rounding (a real rig's is ≥ 1e-3)
+    assert out["nrmse"] == pytest.approx({"eps": 0.0, "psi": 0.0, "theta": 0.0}, abs=1e-9)
+    assert out["sigma_e_rig"] == pytest.approx(out["sigma_e_sim_measured"], rel=1e-12)
+    assert out["sigma_e_sim"] == pytest.approx(scenario.run().metrics()["sigma_e"], rel=1e-12)
+    assert Path(out["figure"]).name == "realistic-adaptive-lab-replay.png"
+    assert (tmp_path / "realistic-adaptive-lab-replay.png").stat().st_size > 0
+
+
+def test_replay_needs_a_folder_with_one_rig_run(tmp_path, capsys):
+    assert main(["replay", str(tmp_path / "nothing")]) == 2
+    assert "is not a folder" in capsys.readouterr().err
+    assert main(["replay", str(tmp_path)]) == 2
+    assert "holds no heli3dof hil summaries" in capsys.readouterr().err
