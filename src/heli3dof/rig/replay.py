@@ -37,10 +37,9 @@ def find_summary(run_dir: Path) -> Path:
         if isinstance(data, dict) and "rig" in data and "scenario_toml" in data:
             found.append(path)
     if len(found) != 1:
-        what = "no" if not found else f"{len(found)}"
+        what = f"{len(found)}: " + ", ".join(p.name for p in found) if found else "no"
         raise ConfigError(f"RUN_DIR {str(run_dir)!r} holds {what} heli3dof hil summaries "
-                          f"(a JSON with rig and scenario_toml){': ' if found else ''}"
-                          f"{', '.join(p.name for p in found)}; give a folder with one")  # fmt: skip
+                          "(JSON with rig and scenario_toml); give a folder with one")  # fmt: skip
     return found[0]
 
 
@@ -81,13 +80,16 @@ def nrmse(rig, sim) -> dict[str, float]:
 def replay(run_dir: Path, out: Path | None = None) -> dict:
     """Simulate the rig run in ``run_dir`` and overlay the two; returns the numbers and the
     figure's path (written into ``out``, default ``run_dir``)."""
-    from ..api import load_scenario
+    import tomllib
+
     from ..plots import save_png
+    from ..scenario import from_dict
     from .figures import replay_figure
 
     summary_path = find_summary(run_dir)
     summary = json.loads(summary_path.read_text(encoding="utf-8"))
-    scenario = load_scenario(summary_path)
+    scenario = from_dict(tomllib.loads(summary["scenario_toml"]), default_name=summary_path.stem,
+                         search=(summary_path.parent,))  # fmt: skip
     csv = summary_path.with_suffix(".csv")
     if not csv.exists():
         raise ConfigError(f"{summary_path}: its record {csv.name} is missing")
@@ -102,15 +104,17 @@ def replay(run_dir: Path, out: Path | None = None) -> dict:
     sigma_rig = float(summary["metrics"]["sigma_e"]) if summary.get("metrics") else float("nan")
     sigma_sim = sim.metrics()["sigma_e"]
     stem = file_stem(scenario.name, scenario.controller.name)
+    sigma_measured = measured.metrics()["sigma_e"]
     title = (f"{scenario.name} [{scenario.controller.name}]: rig (solid) vs simulation "
-             f"(dashed); σ_e rig {sigma_rig:.4g}, sim {sigma_sim:.4g}")  # fmt: skip
+             f"(dashed); σ_e rig {sigma_rig:.4g}, sim {sigma_sim:.4g} (on its measurements "
+             f"{sigma_measured:.4g})")  # fmt: skip
     figure = save_png(replay_figure(rig, measured, gaps, title), (out or run_dir) /
                       f"{stem}-replay.png")  # fmt: skip
     return {
         "scenario": scenario.name, "controller": scenario.controller.name,
         "rig_success": summary.get("success"), "sim_success": sim.success,
         "sigma_e_rig": sigma_rig, "sigma_e_sim": sigma_sim,
-        "sigma_e_sim_measured": measured.metrics()["sigma_e"],
+        "sigma_e_sim_measured": sigma_measured,
         "sigma_e_ratio": sigma_rig / sigma_sim if sigma_sim else float("nan"),
         "nrmse": gaps, "samples": min(len(rig.t), len(sim.t)), "figure": str(figure),
     }  # fmt: skip
