@@ -789,3 +789,18 @@ def test_replay_needs_a_folder_with_one_rig_run(tmp_path, capsys):
     assert "is not a folder" in capsys.readouterr().err
     assert main(["replay", str(tmp_path)]) == 2
     assert "holds no heli3dof hil summaries" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_the_rig_benchmark_runs():
+    done = subprocess.run(
+        [sys.executable, str(Path(SRC).parent / "benchmarks" / "bench_rig.py"), "--samples",
+         "50", "--controllers", "pid,adaptive-lab", "--no-loop", "--json"],
+        capture_output=True, text=True, timeout=300, env=env(),
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr[-2000:]
+    report = json.loads(done.stdout)
+    assert [r["controller"] for r in report["steps"]] == ["pid", "adaptive-lab"]
+    for row in report["steps"]:
+        assert isinstance(row["kept_control"], bool) and row["status"] in ("PASS", "MISS")
+        assert row["ratio_p99"] == row["step_p99_s"] / row["kernel_p99_s"]
