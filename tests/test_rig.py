@@ -117,13 +117,13 @@ class PlantRig(Rig):
 
     uri = "plant://"
 
-    def __init__(self, scenario, interrupt_at=None, lose_at=None):
+    def __init__(self, scenario, interrupt_at=None, lose_at=None, watchdog_at=None):
         self.plant = SteppablePlant(rig_scenario(scenario, horizon=scenario.duration + 1))
         self.quanta = np.asarray(scenario.sensors.quanta())
         self.counts_per_rev = scenario.sensors.counts_per_rev
         self.command = (0.0, 0.0)
         self.calls = []
-        self.interrupt_at, self.lose_at = interrupt_at, lose_at
+        self.interrupt_at, self.lose_at, self.watchdog_at = interrupt_at, lose_at, watchdog_at
         self.fs = scenario.fs
 
     def open(self, fs):
@@ -142,7 +142,8 @@ class PlantRig(Rig):
         self.calls.append("read")
         counts = tuple(int(round(self.y[a] / self.quanta[a])) for a in range(3))
         q = 2 * np.pi / np.asarray(self.counts_per_rev, float)
-        return Measurement(self.plant.k, self.plant.t, np.asarray(counts) * q, counts)
+        status = P.WATCHDOG if self.plant.k == self.watchdog_at else 0
+        return Measurement(self.plant.k, self.plant.t, np.asarray(counts) * q, counts, status)
 
     def write(self, u1, u2):
         self.calls.append("write")
@@ -225,6 +226,64 @@ def test_ctrl_c_and_a_lost_link_stop_safely_with_the_record_kept():
     assert (run.outcome, run.exit_code) == ("lost", 3)
     assert run.result.message == "rig link lost at t = 1.20 s" and len(run.result.t) == 120
     assert rig.calls[-2:] == ["safe", "close"]
+
+
+def test_the_rigs_watchdog_bit_stops_the_run():
+    scenario = lab(2.0)
+    rig = PlantRig(scenario, watchdog_at=60)
+    run = run_hil(scenario, rig)
+    assert (run.outcome, run.exit_code) == ("lost", 3) and len(run.result.t) == 60
+    assert run.result.message == "the rig's watchdog zeroed the motors at t = 0.60 s"
+    assert rig.calls[-2:] == ["safe", "close"]
+
+
+def test_the_simulated_rig_drops_bad_commands_and_applies_none_of_them():
+    rig = SimulatedRig(lab(30.0), port=0, realtime_factor=1, watchdog=2.0,
+                       out=open(os.devnull, "w"))  # noqa: SIM115  # fmt: skip
+    stop = threading.Event()
+    thread = threading.Thread(target=rig.serve, kwargs={"stop": stop}, daemon=True)
+    thread.start()
+    host, other = (socket.socket(socket.AF_INET, socket.SOCK_DGRAM) for _ in range(2))
+    try:
+        host.settimeout(2.0)
+        host.connect(rig.address)
+        host.send(P.pack(P.HELLO, 1, 0.0, 100.0))
+        assert P.unpack(host.recv(2048)).kind == P.WELCOME
+
+        def measurement(at_least):  # the newest measurement once it is sample at_least
+            while True:
+                frame = P.unpack(host.recv(2048))
+                if frame.kind == P.MEASUREMENT and frame.seq >= at_least:
+                    return frame
+
+        def command(seq, answers, force=2.2, **kw):
+            return P.pack(P.COMMAND, seq, 0.0, answers, force, force, **kw)
+
+        m = measurement(0)
+        host.send(command(1, m.seq))  # applied
+        host.send(command(1, m.seq, 50.0))  # duplicate
+        host.send(command(3, m.seq))  # applied
+        host.send(command(2, m.seq, 50.0))  # out of order
+        flipped = bytearray(command(4, m.seq, 50.0))
+        flipped[30] ^= 1
+        host.send(bytes(flipped))  # corrupt
+        host.send(command(4, m.seq, 50.0, version=2))  # another version
+        other.sendto(command(4, m.seq, 50.0), rig.address)  # foreign
+        old = m.seq
+        measurement(old + 4)
+        host.send(command(4, old, 50.0))  # stale: answers a sample 4 or more back
+        host.send(P.pack(P.BYE, 1, 0.0))
+        idle = wait_for(lambda: [e for e in rig.events if e["event"] == "idle"], 5)
+    finally:
+        stop.set()
+        thread.join(5)
+        host.close()
+        other.close()
+    assert idle and idle[0]["applied"] == 2
+    drops = idle[0]["drops"]
+    assert {k: v for k, v in drops.items() if v} == {
+        "duplicate": 1, "out_of_order": 1, "corrupt": 1, "version": 1, "foreign": 1, "stale": 1,
+    }  # fmt: skip
 
 
 def test_the_supervisor_stops_a_rig_run_by_the_engines_loss_of_control_rule():
@@ -471,7 +530,7 @@ def rig_server(tmp_path_factory):
 def test_serve_and_hil_run_the_lab_controller_like_the_simulation(rig_server, tmp_path):
     proc, port, log = rig_server
     code, out, err = finish(hil(port, tmp_path))
-    assert code == 0, err
+    assert code == 0, (out, err, events(log, after=-1))
     summary = json.loads(out)
     assert summary["success"] is True and summary["outcome"] == "completed"
     offline = lab(20.0).run()
@@ -510,7 +569,7 @@ def test_ctrl_c_zeroes_the_motors_saves_the_record_and_exits_130(rig_server, tmp
     finally:
         if host.poll() is None:
             host.kill()
-    assert code == 130, err
+    assert code == 130, (out, err, events(log, after=sessions))
     summary = json.loads(out)
     assert summary["message"].startswith("interrupted (Ctrl-C) at t = ")
     rows = np.loadtxt(tmp_path / "realistic-adaptive-lab.csv", delimiter=",", skiprows=1)

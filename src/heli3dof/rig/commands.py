@@ -79,7 +79,7 @@ def save_run(run, scenario, out: Path) -> list[str]:
 
 def _hil(args) -> int:
     from ..analysis.rows import result_row
-    from .base import open_rig
+    from .base import Terminated, open_rig
     from .hil import run_hil
 
     rig = open_rig(args.rig)
@@ -89,10 +89,21 @@ def _hil(args) -> int:
 
         duration = number(args.duration, "--duration [s]", positive=True)
         scenario = dataclasses.replace(scenario, duration=duration)
-    run = run_hil(scenario, rig, realtime_priority=args.realtime_priority,
-                  progress=lambda line: print(line, file=sys.stderr, flush=True))  # fmt: skip
+    try:
+        run = run_hil(scenario, rig, realtime_priority=args.realtime_priority,
+                      progress=lambda line: print(line, file=sys.stderr, flush=True))  # fmt: skip
+    except Terminated:  # before the loop (the loop itself records it): nothing ran
+        print("heli3dof: terminated (SIGTERM) before the run started", file=sys.stderr)
+        return 143
     out = Path(args.out)
-    files = save_run(run, scenario, out)
+    import signal
+
+    interrupted = []  # a Ctrl-C now waits for the record to be written
+    previous = signal.signal(signal.SIGINT, lambda *_: interrupted.append(True))
+    try:
+        files = save_run(run, scenario, out)
+    finally:
+        signal.signal(signal.SIGINT, previous)
     m = result_row(run.result, scenario.events())
     timing = run.timing
     if args.json:
@@ -116,7 +127,7 @@ def _hil(args) -> int:
             print(f"  frames dropped: {dropped}")
         for f in files:
             print(f"  wrote {f}")
-    return run.exit_code
+    return 130 if interrupted and run.exit_code == 0 else run.exit_code
 
 
 def _replay(args) -> int:

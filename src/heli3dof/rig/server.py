@@ -195,12 +195,13 @@ class SimulatedRig:
     def session(self, address) -> None:
         """One session with the host at ``address`` (module docstring)."""
         plant, period = self.plant, self.period
-        self.receiver.reset(peer=address)
+        self.receiver = P.Receiver(kinds=(P.HELLO, P.COMMAND, P.BYE), peer=address)
         y = plant.reset()
         front = back = 0.0
         status = 0
         last_command = None  # (seq, wall, measurement answered)
         late, first_late = 0, None  # samples not held with the answer to the one before
+        applied = 0  # commands accepted and held
         self.event("session", host=f"{address[0]}:{address[1]}")
         start = time.monotonic()
         watchdog_end = start + self.watchdog
@@ -279,9 +280,11 @@ class SimulatedRig:
                 clipped = not (lo <= f_cmd <= hi and lo <= b_cmd <= hi)
                 status = (status | P.CLIPPED) if clipped else (status & ~P.CLIPPED)
                 front, back = f_cmd, b_cmd
+                applied += 1
             if ended:
                 break
-        self.event("idle", t=plant.t, samples=k, late=late, first_late=first_late)
+        self.event("idle", t=plant.t, samples=k, late=late, first_late=first_late,
+                   applied=applied, drops=self.receiver.drops.as_dict())  # fmt: skip
 
     def _counts(self, y) -> tuple[int, int, int]:
         return tuple(int(round(y[a] / self.quanta[a])) for a in range(3))
