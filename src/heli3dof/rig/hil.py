@@ -128,7 +128,8 @@ def run_hil(scenario, rig: Rig, *, duration: float | None = None,
                               f"fs = {fs:g} Hz")  # fmt: skip
         low, high = _force_limits(info, scenario)
         period = info.period
-        gc.disable()
+        gc.collect()
+        gc.disable()  # a full collection in a process holding numba's objects takes ms
         try:
             state = controller.init(dt)
             est, line = sensor_buffers(sens)

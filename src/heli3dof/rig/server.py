@@ -24,6 +24,7 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import errno
+import gc
 import ipaddress
 import json
 import math
@@ -194,15 +195,23 @@ class SimulatedRig:
 
     def session(self, address) -> None:
         """One session with the host at ``address`` (module docstring)."""
-        plant, period = self.plant, self.period
         self.receiver = P.Receiver(kinds=(P.HELLO, P.COMMAND, P.BYE), peer=address)
-        y = plant.reset()
+        y = self.plant.reset()
+        self.event("session", host=f"{address[0]}:{address[1]}")
+        gc.collect()
+        gc.disable()  # a full collection in a process holding numba's objects takes ms
+        try:
+            self._session(address, y)
+        finally:
+            gc.enable()
+
+    def _session(self, address, y) -> None:
+        plant, period = self.plant, self.period
         front = back = 0.0
         status = 0
         last_command = None  # (seq, wall, measurement answered)
         late, first_late = 0, None  # samples not held with the answer to the one before
         applied = 0  # commands accepted and held
-        self.event("session", host=f"{address[0]}:{address[1]}")
         start = time.monotonic()
         watchdog_end = start + self.watchdog
         expired_at = None
