@@ -19,7 +19,6 @@ forces, which a rig does not measure, are NaN).
 
 from __future__ import annotations
 
-import dataclasses
 import gc
 import math
 import time
@@ -248,7 +247,3 @@ def _force_limits(info, scenario) -> tuple[float, float]:
         raise ConfigError(f"the rig at {info} takes voltages: the scenario needs "
                           "extensions.thrust_constant [N/V]")  # fmt: skip
     return kf * lo, kf * hi
-
-
-def scenario_with(scenario, duration: float | None):
-    return scenario if duration is None else dataclasses.replace(scenario, duration=duration)

@@ -150,7 +150,7 @@ class SimulatedRig:
         with contextlib.suppress(OSError):  # the host is gone: the watchdog's case
             self.sock.sendto(P.pack(kind, seq, stamp, *body, flags=flags), address)
 
-    def _welcome(self, address, hello: P.Frame, status: int) -> None:
+    def _welcome(self, address, status: int) -> None:
         lo, hi = self.force_limits
         counts = self.scenario.sensors.counts_per_rev
         self._send(P.WELCOME, address, status, P.UNIT_NEWTON, 0, self.scenario.fs,
@@ -168,10 +168,10 @@ class SimulatedRig:
             return False
         fs = frame.body[0]
         if not math.isclose(fs, self.scenario.fs, rel_tol=1e-9):
-            self._welcome(address, frame, P.REFUSED_FS)
+            self._welcome(address, P.REFUSED_FS)
             self.event("refused", host=f"{address[0]}:{address[1]}", fs=fs)
             return False
-        self._welcome(address, frame, P.ACCEPTED)
+        self._welcome(address, P.ACCEPTED)
         return True
 
     # ------------------------------------------------------------ serving
@@ -305,4 +305,4 @@ class SimulatedRig:
         except P.Rejected:
             return
         if frame.kind == P.HELLO:
-            self._welcome(source, frame, P.REFUSED_BUSY)
+            self._welcome(source, P.REFUSED_BUSY)
