@@ -1,6 +1,6 @@
 """Controllers at rig rates, and a loopback rig run (a script, not a test).
 
-    python benchmarks/bench_rig.py [--samples 5000] [--controllers all] [--no-loop]
+    python benchmarks/bench_rig.py [--samples 5000] [--rounds 5] [--controllers all] [--no-loop]
                                    [--duration 20] [--realtime-factor 1] [--realtime-priority]
                                    [--figures DIR] [--json]
 
@@ -8,8 +8,10 @@
    hil`` calls it (``controller.step(t, y, ref, state)`` and ``check_step``, on the
    measurements and references of a ``realistic`` run of that controller), beside its peer,
    the same compiled kernel called directly (``dispatch.controller_step`` with preallocated
-   arrays: the floor of any Python caller); p50 and p99 [µs] and the ratio of the p99s.
-   Target: p99 ≤ 100 µs (1 kHz loops possible).
+   arrays: the floor of any Python caller); p50 and p99 [µs] (each the best of ``--rounds``
+   rounds, interleaved across the controllers: other processes only add time) and the
+   ratio of the p99s. Target: p99 ≤ 100 µs
+   (1 kHz loops possible).
 2. **loop**: ``heli3dof rig serve realistic`` and ``heli3dof hil --rig udp://127.0.0.1:PORT
    realistic --controller adaptive-lab --duration 20`` on loopback, in two processes; it
    prints hil's timing (ticks, deadline misses, jitter p50/p99/max, compute p99), success
@@ -44,48 +46,53 @@ SIGMA_TARGET = 1.5
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def bench_step(name: str, samples: int) -> dict:
-    """p50/p99 [s] of ``name``'s step as hil calls it, and of its compiled kernel alone."""
-    import dataclasses
+class StepBench:
+    """Times one built-in controller's step as hil calls it, and its compiled kernel alone,
+    on the measurements and references of a ``realistic`` run of that controller."""
 
-    from heli3dof.controllers import make_controller
-    from heli3dof.controllers.base import check_step
-    from heli3dof.scenario import preset
+    def __init__(self, name: str, samples: int):
+        import dataclasses
 
-    controller = make_controller(name)
-    scenario = dataclasses.replace(preset("realistic"), controller=controller, duration=20.0)
-    run = scenario.run()  # realistic inputs: its measurements and references
-    y = np.column_stack([run.signals[f"y_{c}"] for c in ("eps", "psi", "theta", "deps",
-                                                          "dpsi", "dtheta")])  # fmt: skip
-    ref, t = run.ref, run.t
-    n = len(t)
-    dt = 1.0 / scenario.fs
-    times = np.empty(samples)
-    state = controller.init(dt)
-    for i in range(200):  # warm-up
-        k = i % n
-        _, _, state, _ = check_step(controller, controller.step(t[k], y[k].copy(), ref[k],
-                                                                state), k)  # fmt: skip
-    state = controller.init(dt)
-    clock = time.perf_counter
-    for i in range(samples):
-        k = i % n
-        if k == 0:
-            state = controller.init(dt)
-        yk = y[k].copy()
-        start = clock()
-        _, _, state, _ = check_step(controller, controller.step(t[k], yk, ref[k], state), k)
-        times[i] = clock() - start
-    row = {"controller": name, "step_p50_s": float(np.percentile(times, 50)),
-           "step_p99_s": float(np.percentile(times, 99)), "kept_control": run.success}  # fmt: skip
-    if hasattr(controller, "kernel"):
+        from heli3dof.controllers import make_controller
+        from heli3dof.scenario import preset
+
+        self.name, self.samples = name, samples
+        self.controller = make_controller(name)
+        scenario = dataclasses.replace(preset("realistic"), controller=self.controller,
+                                       duration=20.0)  # fmt: skip
+        run = scenario.run()
+        self.kept_control = run.success
+        axes = ("eps", "psi", "theta", "deps", "dpsi", "dtheta")
+        self.y = np.column_stack([run.signals[f"y_{c}"] for c in axes])
+        self.ref, self.t, self.dt = run.ref, run.t, 1.0 / scenario.fs
+        self.times = np.empty(max(samples, 200))  # 200: the warm-up round
+        self.step_p = []  # (p50, p99) per round
+        self.kernel_p = []
+        self.round(warm=True)
+
+    def round(self, warm: bool = False) -> None:
+        from heli3dof.controllers.base import check_step
+
+        c, y, ref, t, n = self.controller, self.y, self.ref, self.t, len(self.t)
+        samples, clock = (200 if warm else self.samples), time.perf_counter
+        times = self.times[:samples]
+        state = c.init(self.dt)
+        for i in range(samples):
+            k = i % n
+            if k == 0:
+                state = c.init(self.dt)
+            yk = y[k].copy()
+            start = clock()
+            _, _, state, _ = check_step(c, c.step(t[k], yk, ref[k], state), k)
+            times[i] = clock() - start
+        if not warm:
+            self.step_p.append(np.percentile(times, [50, 99]))
+        if not hasattr(c, "kernel"):
+            return
         from heli3dof.controllers.dispatch import controller_step
 
-        kind, params, memory0 = controller.kernel(dt)
-        memory, signals = memory0.copy(), np.zeros(len(controller.signal_names))
-        for i in range(200):
-            controller_step(kind, params, memory, y[i % n], ref[i % n], signals)
-        memory = memory0.copy()
+        kind, params, memory0 = c.kernel(self.dt)
+        memory, signals = memory0.copy(), np.zeros(len(c.signal_names))
         for i in range(samples):
             k = i % n
             if k == 0:
@@ -93,11 +100,32 @@ def bench_step(name: str, samples: int) -> dict:
             start = clock()
             controller_step(kind, params, memory, y[k], ref[k], signals)
             times[i] = clock() - start
-        row["kernel_p50_s"] = float(np.percentile(times, 50))
-        row["kernel_p99_s"] = float(np.percentile(times, 99))
-        row["ratio_p99"] = row["step_p99_s"] / row["kernel_p99_s"]
-    row["status"] = "PASS" if row["step_p99_s"] <= STEP_TARGET else "MISS"
-    return row
+        if not warm:
+            self.kernel_p.append(np.percentile(times, [50, 99]))
+
+    def row(self) -> dict:
+        """The best round's p50 and p99 [s] (another process only adds time)."""
+        best = np.min(self.step_p, axis=0)
+        row = {"controller": self.name, "step_p50_s": float(best[0]),
+               "step_p99_s": float(best[1]),
+               "step_p99_rounds_s": [float(p[1]) for p in self.step_p],
+               "kept_control": self.kept_control}  # fmt: skip
+        if self.kernel_p:
+            kernel = np.min(self.kernel_p, axis=0)
+            row["kernel_p50_s"], row["kernel_p99_s"] = float(kernel[0]), float(kernel[1])
+            row["ratio_p99"] = row["step_p99_s"] / row["kernel_p99_s"]
+        row["status"] = "PASS" if row["step_p99_s"] <= STEP_TARGET else "MISS"
+        return row
+
+
+def bench_steps(names, samples: int, rounds: int) -> list[dict]:
+    """Every controller's ``StepBench``, the rounds interleaved (round 1 of each, then round
+    2, …) so that a busy spell of the machine does not fall on one controller alone."""
+    benches = [StepBench(name, samples) for name in names]
+    for _ in range(rounds):
+        for bench in benches:
+            bench.round()
+    return [b.row() for b in benches]
 
 
 def _cli(*args):
@@ -181,6 +209,7 @@ def bench_loop(duration: float, factor: float, realtime: bool, figures: Path | N
 def main(argv=None) -> dict:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--samples", type=int, default=5000, help="timed steps per controller")
+    p.add_argument("--rounds", type=int, default=5, help="rounds per controller (best kept)")
     p.add_argument("--controllers", default="all", help="comma-separated names (all built-in)")
     p.add_argument("--no-loop", action="store_true", help="skip the serve + hil run")
     p.add_argument("--duration", type=float, default=20.0, help="rig seconds of the loop run")
@@ -199,7 +228,7 @@ def main(argv=None) -> dict:
         from heli3dof.rig.realtime import realtime_setup
 
         notes = realtime_setup(priority=40, cpu=0)
-    steps = [bench_step(name, args.samples) for name in names]
+    steps = bench_steps(names, args.samples, args.rounds)
     loop = None if args.no_loop else bench_loop(args.duration, args.realtime_factor,
                                                 args.realtime_priority, args.figures)  # fmt: skip
     load.append(os.getloadavg())
