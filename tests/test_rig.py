@@ -579,6 +579,26 @@ def test_ctrl_c_zeroes_the_motors_saves_the_record_and_exits_130(rig_server, tmp
 
 
 @pytest.mark.slow
+def test_sigterm_stops_hil_safely_with_the_record_saved(rig_server, tmp_path):
+    proc, port, log = rig_server
+    sessions = len([e for e in events(log) if e["event"] == "session"])
+    host = hil(port, tmp_path)
+    try:
+        assert wait_for(lambda: len(events(log, after=sessions)) > 0, 60), "no session"
+        time.sleep(0.5)
+        host.terminate()
+        code, out, err = finish(host)
+    finally:
+        if host.poll() is None:
+            host.kill()
+    assert code == 143, (out, err)
+    assert json.loads(out)["message"].startswith("terminated (SIGTERM) at t = ")
+    assert (tmp_path / "realistic-adaptive-lab.csv").exists()
+    ended = wait_for(lambda: [e["event"] for e in events(log, after=sessions)][1:], 5)
+    assert ended[0] == "bye"
+
+
+@pytest.mark.slow
 def test_a_killed_host_has_the_rigs_watchdog_zero_the_motors_within_50_ms(rig_server, tmp_path):
     proc, port, log = rig_server
     sessions = len([e for e in events(log) if e["event"] == "session"])
