@@ -357,3 +357,21 @@ def test_two_workers_share_the_budget(sweep_file, tmp_path, capsys):
     done = frame[frame["state"] == "COMPLETE"]
     assert len(done) == 6 and done["number"].is_unique
     assert set(frame["state"]) <= {"COMPLETE", "FAIL"}  # FAIL: asked over the budget
+
+
+@pytest.mark.slow
+def test_bench_tune_figures_follow_from_its_times():
+    script = ROOT / "benchmarks" / "bench_tune.py"
+    env = os.environ | {"PYTHONPATH": SRC}
+    out = subprocess.run([sys.executable, str(script), "--runs", "4", "--trials", "3",
+                          "--repeat", "1", "--json"], env=env, capture_output=True, text=True,
+                         check=True, cwd=ROOT)  # fmt: skip
+    d = json.loads(out.stdout.strip().splitlines()[-1])
+    assert {(r["sweep"], r["controller"]) for r in d["trials"]} == {
+        (s, c) for s in ("lab", "montecarlo") for c in ("pid", "lqr", "adaptive-robust")
+    }
+    for r in d["trials"]:
+        assert r["runs"] == 4 and r["ratio"] == pytest.approx(r["sweep_chunk_s"] / r["trial_s"])
+    s = d["study"]
+    assert s["optuna_share"] == pytest.approx(1.0 - s["objective_s"] / s["wall_s"])
+    assert d["verdict"]["optuna_le_10pct"] == (s["optuna_share"] <= 0.10)
