@@ -88,26 +88,20 @@ def handle(args) -> int:
     spec = _sweep(args.over, args.set or ())
     out = Path(args.out or Path("tunes") / file_stem(args.controller, spec.name))
     argv = sys.argv[1:] if getattr(args, "argv", None) is None else args.argv
-    result = tune_gains(
-        args.controller,
-        spec,
-        space=args.space,
-        objective=args.objective,
-        trials=args.trials,
-        runs=args.runs,
-        holdout_runs=args.holdout_runs,
-        sampler=args.sampler,
-        seed=args.seed,
-        storage=args.storage,
-        study=args.study,
-        workers=args.workers,
-        sigma_c_weight=args.sigma_c_weight,
-        lost_penalty=args.lost_penalty,
-        start=args.start,
-        out=out,
-        progress=None if args.quiet else sys.stderr,
-        command=" ".join(["heli3dof", *argv]),
-    )
+    try:
+        result = tune_gains(
+            args.controller, spec, space=args.space, objective=args.objective,
+            trials=args.trials, runs=args.runs, holdout_runs=args.holdout_runs,
+            sampler=args.sampler, seed=args.seed, storage=args.storage, study=args.study,
+            workers=args.workers, sigma_c_weight=args.sigma_c_weight,
+            lost_penalty=args.lost_penalty, start=args.start, out=out,
+            progress=None if args.quiet else sys.stderr,
+            command=" ".join(["heli3dof", *argv]),
+        )  # fmt: skip
+    except KeyboardInterrupt:
+        print("\nheli3dof: interrupted; rerun the same command to resume the study",
+              file=sys.stderr)  # fmt: skip
+        return 130
     if args.json:
         print(json.dumps(jsonable(result.summary())))
         return 0
