@@ -21,9 +21,12 @@ from pathlib import Path
 from ..errors import ConfigError
 from .adaptive import AdaptiveController
 from .adaptive_lab import AdaptiveLabController
+from .backstepping import BacksteppingController
 from .base import check_controller
 from .lqr import LQRController
+from .nmpc import NMPCController
 from .pid import PIDController
+from .rbf_adaptive import RBFAdaptiveController
 from .smc import SMCController
 
 #: The robust variant of the paper's controller: the paper's structure with robust options
@@ -62,6 +65,9 @@ CONTROLLERS = {
         AdaptiveLabController,
         {"model": "quanser", "name": "adaptive-lab-quanser"},
     ),
+    "backstepping": (BacksteppingController, {}),
+    "nmpc": (NMPCController, {}),
+    "rbf-adaptive": (RBFAdaptiveController, {}),
 }
 
 #: One line per registry name, for ``heli3dof list`` and the docs.
@@ -78,6 +84,12 @@ DESCRIPTIONS = {
     "adaptive-lab": "the paper's structure made for the lab plant: state estimate, lag-aware "
     "pitch loop, thrust allocation within the motor limits (ours)",
     "adaptive-lab-quanser": "adaptive-lab with the Quanser parameters as its prior",
+    "backstepping": "adaptive integral backstepping through the autopilot (after Gao and Fang "
+    "2012; plain Python)",
+    "nmpc": "nonlinear MPC on Eq. 1 with the input limits, real-time iteration with CasADi "
+    "(extra nmpc; plain Python)",
+    "rbf-adaptive": "backstepping with RBF networks for the unmodelled dynamics (after Zou and "
+    "Zheng 2015; plain Python)",
 }
 
 _USER = re.compile(r"[A-Za-z_][\w.]*:[A-Za-z_][\w.]*")
