@@ -22,6 +22,7 @@ from heli3dof.controllers import (
 )
 from heli3dof.controllers.autopilot import MEMORY, thrust_and_pitch
 from heli3dof.controllers.lqr import linearisation, lqr_gain
+from heli3dof.controllers.nmpc import NMPCController
 from heli3dof.errors import ConfigError
 from heli3dof.model import plant
 from heli3dof.model.params import PLANT_PRESETS, QUANSER_THRUST_CONSTANT, HeliParams, quanser_params
@@ -481,7 +482,7 @@ def check_run_contracts(name, controller, r, scenario):
     # What the controller saw (measured angles on the realistic presets).
     eps, theta = r.signals.get("y_eps", r.x[:, 0]), r.signals.get("y_theta", r.x[:, 2])
     limit = controller.limit
-    if isinstance(controller, LQRController):
+    if isinstance(controller, LQRController | NMPCController):  # no θ*: it records θ
         assert np.abs(r.u).max() <= limit
         np.testing.assert_allclose(v1, np.cos(theta) * r.u[:, 0], rtol=1e-13, atol=1e-13)
         np.testing.assert_allclose(v2, np.cos(eps) * np.sin(theta) * r.u[:, 0], atol=1e-13)

@@ -42,8 +42,10 @@ def comparison():
 
 def test_default_controllers_are_the_registry():
     # The lab controllers (issue 12) are compared on the lab presets, not in Table 2.
+    # The comparative study's plain-Python controllers (issue 23) run in `heli3dof study`.
     lab = {"adaptive-lab", "adaptive-lab-quanser", "lqr-kalman"}
-    assert set(DEFAULT_CONTROLLERS) == set(CONTROLLERS) - lab
+    study = {"backstepping", "nmpc", "rbf-adaptive"}
+    assert set(DEFAULT_CONTROLLERS) == set(CONTROLLERS) - lab - study
     assert DEFAULT_CONTROLLERS[0] == "adaptive"
 
 

@@ -287,7 +287,7 @@ def test_registry():
         make_controller("no-such")
     assert set(CONTROLLERS) == {
         "adaptive", "adaptive-robust", "pid", "smc", "smc-boundary", "lqr", "lqr-kalman",
-        "adaptive-lab", "adaptive-lab-quanser",
+        "adaptive-lab", "adaptive-lab-quanser", "backstepping", "nmpc", "rbf-adaptive",
     }  # fmt: skip
     assert make_controller("smc-boundary").switching == "boundary"
     assert SATURATIONS == ("virtual", "inputs", "none")

@@ -20,7 +20,7 @@ Reference preview: the controller sees only the reference row (r, ṙ, r̈) of t
 Solver: real-time iteration (Diehl, Bock and Schlöder 2005): one Gauss-Newton SQP step per
 sample from the previous plan (warm start), the Jacobian of the condensed (single-shooting)
 residuals by CasADi's algorithmic differentiation, the dense QP in the 2N input moves solved
-by qpOASES through ``casadi.conic`` (box bounds and the motor rows), all in one CasADi
+by DAQP (Arnström, Bemporad and Axehill 2022) through ``casadi.conic`` (box bounds and the motor rows), all in one CasADi
 function per (configuration, dt). Offset-free: d̂ += κ (ẏ − ẋ_pred) / dt on the three rates
 (the model's one-sample prediction against the measurement), clipped to ±``d_max``.
 
@@ -48,9 +48,13 @@ from .base import COMMON_SIGNALS
 SIGNALS = (*COMMON_SIGNALS, "d_eps", "d_psi", "d_theta", "qp_status", "plan_theta")
 PREVIEWS = ("filter", "hold")
 #: QP solvers through ``casadi.conic`` and their options (quiet, no exception on failure).
+#: DAQP (dense active set) is the default: stateless between calls, so two runs from one
+#: state repeat bit for bit. CasADi's qpOASES hot-starts from its previous call (hidden
+#: state: results repeat to ~1e-12 only); qrqp is CasADi's own (slower).
 QP_SOLVERS = {
     "qpoases": {"printLevel": "none", "error_on_fail": False},
     "qrqp": {"print_iter": False, "print_header": False, "error_on_fail": False},
+    "daqp": {"error_on_fail": False},
 }
 
 
@@ -86,8 +90,8 @@ class NMPCController:
     force [N] or None (no rotor rows; the Quanser rig's is (−2.85, 2.85)); preview: "filter"
     or "hold" with preview_bandwidth ω [rad/s]; offset_gain κ (0: no offset estimate) and
     d_max [rad/s²] per axis; pitch_max θ_max [rad] and pitch_weight ρ [1/rad²]: the soft
-    pitch bound; regularisation μ added to the Gauss-Newton Hessian; qp_solver: "qpoases"
-    (dense active set, the default) or "qrqp" (CasADi's own).
+    pitch bound; regularisation μ added to the Gauss-Newton Hessian; qp_solver: "daqp" (the
+    default), "qpoases" or "qrqp" (see ``QP_SOLVERS``).
     """
 
     model: str = "paper"
@@ -106,7 +110,7 @@ class NMPCController:
     pitch_max: float = 0.6
     pitch_weight: float = 0.0
     regularisation: float = 1e-6
-    qp_solver: str = "qpoases"
+    qp_solver: str = "daqp"
     name: str = field(default="nmpc")
 
     signal_names = SIGNALS
@@ -205,11 +209,12 @@ class NMPCController:
 
 @contextlib.contextmanager
 def _quiet():
-    """File descriptor 1 sent to the null device (a C library's banner), then restored."""
+    """sys.stdout and file descriptor 1 sent to the null device (a C library's banner, which
+    CasADi may route through Python's stdout), then restored."""
     sys.stdout.flush()
     saved = os.dup(1)
     try:
-        with open(os.devnull, "w") as null:
+        with open(os.devnull, "w") as null, contextlib.redirect_stdout(null):
             os.dup2(null.fileno(), 1)
             yield
     finally:

@@ -109,6 +109,26 @@ DOCS: dict[str, dict[str, tuple[str, str]]] = {
 #: (description, unit) of controller keys, by key (shared where controllers share a name;
 #: a controller's own docstring, shown above its table, says the rest).
 CONTROLLER_DOCS: dict[str, tuple[str, str]] = {
+    # backstepping, rbf-adaptive, nmpc (the comparative study's controllers)
+    "c1": ("backstepping virtual-rate gains c1 per axis (ε, ψ, θ)", "1/s"),
+    "c2": ("backstepping gains on z2 per axis", "N s/rad"),
+    "k": ("backstepping gains on z1 per axis", "N/rad"),
+    "gamma_w": ("RBF network learning rates Γ_w per axis", "1/s"),
+    "sigma": ("σ-modification of the RBF weights", "1/s"),
+    "scales": ("RBF input scales (angle, rate, α̇)", "rad, rad/s, rad/s²"),
+    "width": ("width of the Gaussian nodes (normalised inputs)", "-"),
+    "horizon": ("NMPC horizon N (intervals)", "-"),
+    "interval": ("NMPC interval length after the first", "s"),
+    "s": ("NMPC weights on the input moves (u1, u2)", "1/N²"),
+    "terminal": ("NMPC weight factor of the last interval", "-"),
+    "preview": ("NMPC reference preview: prefilter model or hold", "-"),
+    "preview_bandwidth": ("ω of the NMPC preview's prefilter", "rad/s"),
+    "offset_gain": ("NMPC offset-estimate gain κ (0: off)", "-"),
+    "d_max": ("bound on the NMPC offset estimate per axis", "rad/s²"),
+    "pitch_max": ("NMPC soft pitch bound θ_max", "rad"),
+    "pitch_weight": ("NMPC soft pitch bound weight ρ (0: off)", "1/rad²"),
+    "regularisation": ("NMPC Gauss-Newton Hessian regularisation μ", "-"),
+    "qp_solver": ("NMPC QP solver through casadi.conic", "-"),
     "limit": ("saturation level", "N"),
     "saturation": ("where it acts: (v1, v2, u2), (u1, u2) or none", "-"),
     "theta_derivative": ("θ* derivatives: differences, command filter or zero", "-"),
