@@ -21,8 +21,9 @@ Solver: real-time iteration (Diehl, Bock and Schlöder 2005): one Gauss-Newton S
 sample from the previous plan (warm start), the Jacobian of the condensed (single-shooting)
 residuals by CasADi's algorithmic differentiation, the dense QP in the 2N input moves solved
 by DAQP (Arnström, Bemporad and Axehill 2022) through ``casadi.conic`` (box bounds and the
-motor rows), all in one CasADi function per (configuration, dt). Offset-free: d̂ += κ (ẏ − ẋ_pred) / dt on the three rates
-(the model's one-sample prediction against the measurement), clipped to ±``d_max``.
+motor rows), all in one CasADi function per (configuration, dt). Offset-free:
+d̂ += κ (ẏ − ẋ_pred) / dt on the three rates (the model's one-sample prediction against the
+measurement), clipped to ±``d_max``.
 
 No θ* here: the pitch is an internal state of the plan, so the recorded θ* equals θ (e_θ ≡ 0,
 ``pitch_command = False`` as for LQR); compare it on σ_e of roll and yaw. CasADi is the extra
