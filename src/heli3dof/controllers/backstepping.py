@@ -97,7 +97,9 @@ class BacksteppingController:
     P_θ); p_hat0: initial estimates (0 as in the paper's Sec. 4.1); p_min, p_max: the
     projection box (the inertia ratios are known to be positive). The autopilot options
     (limit [N], saturation, θ* derivative, command filter [rad/s], pitch limits [rad,
-    rad/s]) are those of ``AutopilotController``; min_v1: thrust floor [N] (v1 ≥ min_v1).
+    rad/s]) are those of ``AutopilotController``; min_v1: thrust floor [N] (v1 ≥ min_v1);
+    hold_when_saturated: χ and P̂ hold at a clipped sample (anti-windup; off, the law with
+    λ = k = 0 is the paper's Eq. 11-12 sample for sample).
 
     Defaults (ours): Γ and P̂(0) = 0 the paper's; the pitch limit 0.62 rad and thrust floor
     0.01 N of the robust variant (without them the θ* of Eq. 6 flips on the 1 rad jumps and
@@ -122,6 +124,7 @@ class BacksteppingController:
     pitch_limit: float = 0.62
     pitch_rate_limit: float = math.inf
     min_v1: float = 0.01
+    hold_when_saturated: bool = True
     name: str = "backstepping"
 
     signal_names = SIGNALS
@@ -137,6 +140,9 @@ class BacksteppingController:
                                  allow_inf=True)  # fmt: skip
             object.__setattr__(self, key, value)
         check_pairs(f"{self.name} controller", self.p_min, self.p_max)
+        if not isinstance(self.hold_when_saturated, bool):
+            raise ConfigError(f"{self.name} hold_when_saturated must be true or false, "
+                              f"got {self.hold_when_saturated!r}")  # fmt: skip
         object.__setattr__(self, "min_v1", number(self.min_v1, f"{self.name} min_v1",
                                                   allow_inf=True))  # fmt: skip
 
@@ -159,7 +165,7 @@ class BacksteppingController:
         z1t, z2t, at = axis_terms(theta, d_theta, th_c, dth_c, ddth_c, chi[2], c1[2], lam[2])
         u2, sat = limit_u2(params, at * p[3] - k[2] * z1t - c2[2] * z2t, sat)
         signals = (v1, v2, theta_star, sat, th_c, dth_c, ddth_c, z2e, z2p, z2t, *p, *chi)
-        if sat == 0.0:
+        if sat == 0.0 or not self.hold_when_saturated:
             # The yaw's integral and estimate also hold while θ* is held at the pitch limit
             # (the yaw demand is then not realised).
             yaw = 0.0 if abs(theta_star) >= self.pitch_limit else 1.0

@@ -113,6 +113,7 @@ CONTROLLER_DOCS: dict[str, tuple[str, str]] = {
     "c1": ("backstepping virtual-rate gains c1 per axis (ε, ψ, θ)", "1/s"),
     "c2": ("backstepping gains on z2 per axis", "N s/rad"),
     "k": ("backstepping gains on z1 per axis", "N/rad"),
+    "hold_when_saturated": ("integrals and estimates hold at a clipped sample", "-"),
     "gamma_w": ("RBF network learning rates Γ_w per axis", "1/s"),
     "sigma": ("σ-modification of the RBF weights", "1/s"),
     "scales": ("RBF input scales (angle, rate, α̇)", "rad, rad/s, rad/s²"),
