@@ -302,6 +302,9 @@ def parser() -> argparse.ArgumentParser:
     rep = sub.add_parser("reproduce", help="run every experiment of Sec. 4 and write the report")
     rep.add_argument("--out", metavar="DIR", default="results", help="output folder (results/)")
     rep.set_defaults(func=_reproduce)
+    from .studies.commands import add_parser as add_study_parser  # the comparative study
+
+    add_study_parser(sub)
     return p
 
 

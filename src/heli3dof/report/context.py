@@ -17,18 +17,22 @@ if TYPE_CHECKING:
     from ..studies.compare import Comparison
     from ..studies.paper import Run
     from ..studies.robust import RobustStudy
+    from ..studies.study import Study
 
 
 @dataclass(frozen=True)
 class StudyData:
     """The studies of a reproduction: the paper presets' runs, the controller comparison
     (``studies.paper.run_nominal_comparison``), the robust study (``studies.robust``) and
-    the realistic-plant study (``studies.realism.run_realistic``); None: not run."""
+    the realistic-plant study (``studies.realism.run_realistic``) and the comparative study
+    of the paper's future work (``studies.study``, run by ``heli3dof study``); None: not
+    run."""
 
     runs: list[Run]
     comparison: Comparison | None = None
     robust: RobustStudy | None = None
     realistic: dict | None = None
+    study: Study | None = None
 
 
 @dataclass(frozen=True)

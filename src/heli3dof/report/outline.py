@@ -14,6 +14,7 @@ SECTIONS = (
     "figures",
     "files",
     "realistic",
+    "future",
 )
 
 
