@@ -163,11 +163,15 @@ def ranking_table(study, family: str) -> str:
 
 
 def _unit_table(study, family: str) -> str:
-    units = list(dict.fromkeys(r["unit"] for r in study.rows if r["family"] == family))
-    names = [e.name for e in study.entries]
+    units = list(dict.fromkeys(r["unit"] for r in study.rows
+                               if r["family"] == family and r["unit"] != "-"))  # fmt: skip
     head = ["controller", *units]
     rows = []
-    for n in names:
+    for e in study.entries:
+        n = e.name
+        if e.error:
+            rows.append([f"{n} (not run: {e.error[:60]}…)", *("–" for _ in units)])
+            continue
         cells = []
         for u in units:
             row = study.row(family, u, n)
