@@ -224,9 +224,10 @@ def _quiet():
 
 
 @lru_cache(maxsize=16)
-def _solver(controller: NMPCController, dt: float):
-    """The CasADi function (U (2N), p) -> [U⁺ (2N), x̂(t + dt) (6), QP status, θ_1] of one
-    real-time iteration, p = [y (6), d̂ (3), u_prev (2), preview (4N)]."""
+def problem(controller: NMPCController, dt: float):
+    """The optimal control problem of ``controller`` at sample time ``dt``: (the CasADi
+    function (U (2N), p) -> (residuals r, ∂r/∂U), the motor rows A (2N, 2N), their bounds
+    (lo, hi) [N]), with p = [y (6), d̂ (3), u_prev (2), preview (4N)]; the cost is ½‖r‖²."""
     ca = _casadi()
     m = PLANT_PRESETS[controller.model]
     N, h = controller.horizon, controller.durations(dt)
@@ -263,31 +264,37 @@ def _solver(controller: NMPCController, dt: float):
                 math.sqrt(controller.pitch_weight) * excess]  # fmt: skip
         last = ui
     res = ca.vertcat(*res)
-    jac = ca.jacobian(res, U)
-    residual = ca.Function("residual", [U, P], [res, jac])
-
-    n = 2 * N
-    big = 1e9
-    lo, hi = controller.motor_limits or (-big, big)
-    a = np.zeros((n, n))
+    residual = ca.Function("residual", [U, P], [res, ca.jacobian(res, U)])
+    step = ca.Function("step", [P, U], [rk4(P[:6], U[:2], P[6:9], dt)])
+    a = np.zeros((2 * N, 2 * N))
     for i in range(N):
         a[2 * i, 2 * i : 2 * i + 2] = (0.5, 0.5)
         a[2 * i + 1, 2 * i : 2 * i + 2] = (0.5, -0.5)
+    big = 1e9
+    return residual, step, a, controller.motor_limits or (-big, big)
+
+
+@lru_cache(maxsize=16)
+def _solver(controller: NMPCController, dt: float):
+    """The CasADi function (U (2N), p) -> [U⁺ (2N), x̂(t + dt) (6), QP status, θ̂(t + dt)]
+    of one real-time iteration of ``problem``: the Gauss-Newton QP in ΔU solved once."""
+    ca = _casadi()
+    residual, step, a, (lo, hi) = problem(controller, dt)
+    n = a.shape[0]
     qp = ca.conic(
         "qp", controller.qp_solver, {"h": ca.Sparsity.dense(n, n), "a": ca.DM(a).sparsity()},
         QP_SOLVERS[controller.qp_solver],
     )  # fmt: skip
-    Um, Pm = ca.MX.sym("U", n), ca.MX.sym("p", 11 + 4 * N)
+    Um, Pm = ca.MX.sym("U", n), ca.MX.sym("p", 11 + controller.horizon * 4)
     rv, J = residual(Um, Pm)
     H = ca.mtimes(J.T, J) + controller.regularisation * ca.MX.eye(n)
     g = ca.mtimes(J.T, rv)
-    lim = controller.limit
-    A = ca.DM(a)
+    lim, A = controller.limit, ca.DM(a)
     sol = qp(
         h=H, g=g, a=A, lbx=-lim - Um, ubx=lim - Um,
         lba=lo - ca.mtimes(A, Um), uba=hi - ca.mtimes(A, Um),
     )  # fmt: skip
     Unew = Um + sol["x"]
-    x_next = rk4(Pm[:6], Unew[:2], Pm[6:9], dt)
+    x_next = step(Pm, Unew)
     status = ca.MX(0.0)  # conic's status is no expression: a non-finite U⁺ marks a failure
     return ca.Function("rti", [Um, Pm], [ca.vertcat(Unew, x_next, status, x_next[2])])
