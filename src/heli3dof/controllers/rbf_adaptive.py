@@ -51,21 +51,27 @@ NODES = CENTRES.shape[0] + 1
 
 
 def basis(xi: np.ndarray, width: float) -> np.ndarray:
-    """h(ξ̄) (NODES,): the Gaussian nodes at ``CENTRES`` of width ``width`` and a constant 1."""
-    d2 = ((CENTRES - xi) ** 2).sum(axis=1)
-    return np.append(np.exp(-d2 / (2.0 * width * width)), 1.0)
+    """h(ξ̄): the Gaussian nodes at ``CENTRES`` of width ``width`` and a constant 1, (NODES,)
+    for one normalised input ξ̄ (3,), (m, NODES) for m of them (m, 3)."""
+    xi = np.asarray(xi, float)
+    d2 = ((CENTRES - xi[..., None, :]) ** 2).sum(axis=-1)
+    h = np.ones((*xi.shape[:-1], NODES))
+    h[..., :-1] = np.exp(d2 * (-0.5 / (width * width)))
+    return h
 
 
 @dataclass(frozen=True)
 class RBFState:
     """Explicit state: the autopilot block (never changed), its pitch-command memory, the
-    integrals χ [rad s], the weights Ŵ (3, NODES) [N] of the three networks and the yaw
-    feedforward's last α̇_ψ [rad/s²] (NaN before the first sample)."""
+    integrals χ [rad s], the weights Ŵ (3, NODES) [N] of the three networks, the prior P₀
+    (never changed) and the yaw feedforward's last α̇_ψ [rad/s²] (NaN before the first
+    sample)."""
 
     params: np.ndarray
     memory: np.ndarray
     integral: np.ndarray
     weights: np.ndarray
+    prior: tuple
     feedforward: float = math.nan
 
 
@@ -127,7 +133,11 @@ class RBFAdaptiveController:
 
     def init(self, dt: float) -> RBFState:
         return RBFState(
-            autopilot_vector(self, dt), np.zeros(MEMORY.size), np.zeros(3), np.zeros((3, NODES))
+            autopilot_vector(self, dt),
+            np.zeros(MEMORY.size),
+            np.zeros(3),
+            np.zeros((3, NODES)),
+            tuple(self.prior().tolist()),
         )
 
     def step(self, t: float, y, ref, state: RBFState):
@@ -135,12 +145,11 @@ class RBFAdaptiveController:
         chi, w = state.integral, state.weights
         dt = params[DT]
         eps, psi, theta, d_eps, d_psi, d_theta = (float(v) for v in y)
-        c1, c2, k, lam, p0 = self.c1, self.c2, self.k, self.lam, self.prior()
+        c1, c2, k, lam, p0 = self.c1, self.c2, self.k, self.lam, state.prior
         sx, sv, sa = self.scales
         z1e, z2e, ae = axis_terms(eps, d_eps, ref[0], ref[2], ref[4], chi[0], c1[0], lam[0])
         z1p, z2p, ap = axis_terms(psi, d_psi, ref[1], ref[3], ref[5], chi[1], c1[1], lam[1])
-        he = basis(np.array((eps / sx, d_eps / sv, ae / sa)), self.width)
-        hp = basis(np.array((psi / sx, d_psi / sv, ap / sa)), self.width)
+        he, hp = basis(np.array(((eps, d_eps, ae), (psi, d_psi, ap))) / (sx, sv, sa), self.width)
         fe, fp = float(w[0] @ he), float(w[1] @ hp)
         v1 = ae * p0[0] - math.cos(eps) * p0[1] - fe - k[0] * z1e - c2[0] * z2e
         v1 = max(v1, self.min_v1)
@@ -162,4 +171,4 @@ class RBFAdaptiveController:
             chi = chi + dt * np.array((z1e, yaw * z1p, z1t))
             grad = np.stack((he * z2e, yaw * hp * z2p, ht * z2t))
             w = w + dt * np.asarray(self.gamma_w)[:, None] * (grad - self.sigma * w)
-        return (u1, u2), RBFState(params, memory, chi, w, ff), signals
+        return (u1, u2), RBFState(params, memory, chi, w, state.prior, ff), signals
