@@ -1,7 +1,6 @@
 """``heli3dof study``: the comparative study of ``studies.study``, written to --out as
 study.csv (one row per unit and controller), rankings.csv, study.md (the report section's
-body, ``report.sections.future``) and one figure per family. CLI glue: it reads the report
-layer's renderer, as ``cli`` does."""
+body, ``sections.future``) and one figure per family; ``add_parser`` registers the command."""
 
 from __future__ import annotations
 
@@ -15,7 +14,14 @@ from pathlib import Path
 import numpy as np
 
 from ..io import atomic_write
-from .study import COLUMNS, FAMILY_TITLES, STUDY_CONTROLLERS, Study, load_tuned, run_study
+from ..studies.study import (
+    COLUMNS,
+    FAMILY_TITLES,
+    STUDY_CONTROLLERS,
+    Study,
+    load_tuned,
+    run_study,
+)
 
 RANKING_COLUMNS = (
     "family", "rank", "controller", "units", "kept", "kept_ci_low", "kept_ci_high", "median",
@@ -85,7 +91,7 @@ def family_figure(study: Study, family: str):
 def write_study(study: Study, out_dir, *, figures: bool = True) -> list[Path]:
     """Write study.csv, rankings.csv, study.md and study_<family>.png into ``out_dir``."""
     from ..plots import save_png
-    from ..report.sections.future import FIGURES, TITLE, render_study
+    from .sections.future import FIGURES, TITLE, render_study
 
     out = Path(out_dir)
     paths = []
@@ -119,7 +125,7 @@ def _study(args) -> int:
     progress = None if args.quiet else (lambda m: print(m, file=sys.stderr))
     study = run_study(names, draws=args.draws, slow_draws=args.slow_draws, seed=args.seed,
                       tuned=tuned, progress=progress)  # fmt: skip
-    from ..report.sections.future import assess
+    from .sections.future import assess
 
     for claim, verdict in assess(study):
         print(f"{claim.ident} {verdict.verdict}: {verdict.measured}")
@@ -133,8 +139,8 @@ def _study(args) -> int:
 
 def add_parser(sub, parents=()) -> None:
     """Register ``heli3dof study`` on the subparsers ``sub``."""
-    from .montecarlo import MC_SEED
-    from .study import DRAWS, SLOW_DRAWS
+    from ..studies.montecarlo import MC_SEED
+    from ..studies.study import DRAWS, SLOW_DRAWS
 
     p = sub.add_parser(
         "study", parents=list(parents),
