@@ -132,8 +132,11 @@ def test_study_rows_are_the_single_runs():
 
 
 def test_tuned_configurations_from_a_folder(tmp_path):
-    (tmp_path / "pid").mkdir()
-    (tmp_path / "pid" / "best.toml").write_text('[controller]\nname = "pid"\nkp = [900, 20, 90]\n')
+    # best.toml as heli3dof tune writes it: a scenario file, the controller named inside.
+    (tmp_path / "pid-lab").mkdir()
+    (tmp_path / "pid-lab" / "best.toml").write_text(
+        'base = "nominal"\n[controller]\nname = "pid"\nkp = [900, 20, 90]\n'
+    )
     (tmp_path / "smc-boundary.toml").write_text("K = [50, 5, 15]\n")
     tuned = load_tuned(tmp_path)
     assert tuned["pid"]["kp"] == [900, 20, 90] and "smc-boundary" in tuned

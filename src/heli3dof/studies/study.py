@@ -30,7 +30,6 @@ import contextlib
 import dataclasses
 import math
 import time
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -132,20 +131,25 @@ class Study:
 
 
 def load_tuned(folder) -> dict[str, dict]:
-    """Gains per controller from ``folder``: <name>/best.toml or <name>.toml, each a TOML
-    table of gains (or with them under ``[controller]``; ``name``/``class`` keys dropped)."""
+    """Gains per controller from ``folder``'s TOML files: */best.toml (what ``heli3dof tune``
+    writes: a scenario file whose ``[controller]`` table holds the tuned configuration and its
+    ``name``) and *.toml (a table of gains, at the top level or under ``[controller]``). The
+    controller is the table's ``name``, else the file's folder (best.toml) or stem."""
+    from ..scenario import read_toml
+
     folder = Path(folder)
     if not folder.is_dir():
         raise ConfigError(f"--tuned {str(folder)!r} is not a folder")
     out = {}
     for path in sorted([*folder.glob("*/best.toml"), *folder.glob("*.toml")]):
-        name = path.parent.name if path.name == "best.toml" else path.stem
-        try:
-            table = tomllib.loads(path.read_text())
-        except (OSError, tomllib.TOMLDecodeError) as exc:
-            raise ConfigError(f"tuned configuration {str(path)!r}: {exc}") from None
-        table = table.get("controller", table)
-        gains = {k: v for k, v in table.items() if k not in ("name", "class", "kind")}
+        data = read_toml(path, "tuned configuration")
+        table = data["controller"] if isinstance(data.get("controller"), dict) else data
+        fallback = path.parent.name if path.name == "best.toml" else path.stem
+        name = table.get("class") or table.get("name") or fallback
+        gains = {k: v for k, v in table.items() if k not in ("name", "class")}
+        if name in out:
+            raise ConfigError(f"tuned configurations {out[name]['__source__']!r} and "
+                              f"{str(path)!r} are both for {name!r}")  # fmt: skip
         out[name] = gains | {"__source__": str(path)}
     return out
 
