@@ -180,6 +180,12 @@ def test_claim_on_the_papers_controller_reads_the_ranking():
     assert verdict.verdict == FAILS and "really better: nmpc" in verdict.measured
 
 
+def test_claims_of_a_family_that_did_not_run_are_not_judged():
+    rows = [row("paper", "nominal", n, 0.01) for n in ("backstepping", "nmpc", "rbf-adaptive")]
+    study = _fake(rows, {"paper": rank(rows, "paper", rng()), "monte-carlo": []})
+    assert [c.ident for c, _ in future.assess(study)] == ["F1"]  # no adaptive: no F3
+
+
 def test_the_report_has_the_section_and_says_how_to_run_it():
     assert "future" in outline.SECTIONS
 

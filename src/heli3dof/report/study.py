@@ -156,7 +156,7 @@ def add_parser(sub, parents=()) -> None:
                    help=f"Monte Carlo draws of the plain-Python ones ({SLOW_DRAWS})")  # fmt: skip
     p.add_argument("--seed", type=int, default=MC_SEED, help=f"Monte Carlo seed ({MC_SEED})")
     p.add_argument("--tuned", metavar="DIR",
-                   help="tuned configurations: DIR/<controller>/best.toml or "
+                   help="tuned configurations: DIR/*/best.toml (heli3dof tune's) and "
                         "DIR/<controller>.toml (default: registry defaults)")  # fmt: skip
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
     p.set_defaults(func=_study)

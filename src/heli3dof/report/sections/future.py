@@ -22,12 +22,16 @@ FIGURES = {f: f"study_{f}.png" for f in ("paper", "lab", "monte-carlo")}
 
 @dataclass(frozen=True)
 class StudyClaim:
-    """A claim of the study: ``ident``, what it says, how it is decided, and its judge."""
+    """A claim of the study: ``ident``, what it says, how it is decided, its judge and the
+    family of units it reads (a claim whose family did not run is not judged)."""
 
     ident: str
     claim: str
     test: str
     judge: Callable[[object], Verdict]
+    family: str
+    #: A controller the claim is about (None: the advanced schemes, any of which suffices).
+    about: str | None = None
 
 
 def _advanced(study):
@@ -47,7 +51,7 @@ def judge_nominal(study) -> Verdict:
         if not (r["success"] and r["sigma_e"] <= NOMINAL_SIGMA):
             bad.append(name)
     if not seen:
-        return Verdict(FAILS, "none of the advanced schemes ran")
+        return Verdict(FAILS, "none of the advanced schemes ran: " + ", ".join(bad))
     return Verdict(FAILS if bad else HOLDS, "σ_e: " + ", ".join(seen))
 
 
@@ -102,19 +106,19 @@ STUDY_CLAIMS = (
         "F1", f"backstepping, nmpc and rbf-adaptive keep control on nominal with σ_e ≤ "
         f"{NOMINAL_SIGMA} (the paper's Table 2 level for its controller)",
         "the nominal preset's run of each, registry defaults (or the tuned configuration)",
-        judge_nominal,
+        judge_nominal, "paper",
     ),
     StudyClaim(
         "F2", "backstepping, nmpc and rbf-adaptive keep control on realistic",
         "the realistic preset's run of each; a lost run's message is its diagnosis",
-        judge_realistic,
+        judge_realistic, "lab",
     ),
     *(StudyClaim(
         f"F{3 + i}", f"the paper's controller is the best of the schemes on {title}",
         "its place in the family's ranking (kept fraction, then median σ_e(ε+ψ) with lost "
         "= ∞); each one ahead of it is *really* better when the paired bootstrap interval "
         "of its win rate against it excludes ½ (does not hold), else a caveat",
-        _judge_best(family),
+        _judge_best(family), family, "adaptive",
     ) for i, (family, title) in enumerate((
         ("paper", "its own six experiments"), ("lab", "the lab plants"),
         ("monte-carlo", "the ±50 % Monte Carlo"),
@@ -123,8 +127,14 @@ STUDY_CLAIMS = (
 
 
 def assess(study) -> list[tuple[StudyClaim, Verdict]]:
-    """Every study claim with its verdict."""
-    return [(c, c.judge(study)) for c in STUDY_CLAIMS]
+    """Every study claim whose family was run and ranked (with the controller it is about),
+    with its verdict."""
+    out = []
+    for c in STUDY_CLAIMS:
+        ranked = [r.controller for r in study.rankings.get(c.family) or []]
+        if ranked and (c.about is None or c.about in ranked):
+            out.append((c, c.judge(study)))
+    return out
 
 
 # ----------------------------------------------------------------------------- rendering
