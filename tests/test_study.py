@@ -198,7 +198,7 @@ def test_the_report_has_the_section_and_says_how_to_run_it():
 
 def test_cli_study_writes_its_files_inside_out(tmp_path, capsys):
     out = tmp_path / "s"
-    code = main(["study", "--out", str(out), "--controllers", "pid,nope", "--draws", "3",
+    code = main(["study", "--out", str(out), "--controllers", "pid,adaptive,nope", "--draws", "3",
                  "--slow-draws", "0", "--quiet"])  # fmt: skip
     assert code == 0
     printed = capsys.readouterr().out
