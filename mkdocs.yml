@@ -13,6 +13,7 @@ nav:
   - Reproduction findings: findings.md
   - Gymnasium environments: gym.md
   - Comparative study: study.md
+  - Running on a rig: rig.md
   - Reference:
       - Scenario files: scenario-reference.md
       - Command line: cli.md
