@@ -280,4 +280,5 @@ def render(ctx) -> str:
             "controller and ours) and writes DIR/study.md with this section's tables, "
             "claims and figures."
         )
-    return render_study(study, FIGURES)
+    figures = {f: ctx.figures[f"study_{f}"] for f in FIGURES if f"study_{f}" in ctx.figures}
+    return render_study(study, figures)
