@@ -89,17 +89,22 @@ def _hil(args) -> int:
 
         duration = number(args.duration, "--duration [s]", positive=True)
         scenario = dataclasses.replace(scenario, duration=duration)
+    import signal
+
+    from .base import _terminate
+
+    # SIGTERM raises Terminated from here on (the loop records it; before it nothing ran)
+    signal.signal(signal.SIGTERM, _terminate)
     try:
         run = run_hil(scenario, rig, realtime_priority=args.realtime_priority,
                       progress=lambda line: print(line, file=sys.stderr, flush=True))  # fmt: skip
-    except Terminated:  # before the loop (the loop itself records it): nothing ran
+    except Terminated:
         print("heli3dof: terminated (SIGTERM) before the run started", file=sys.stderr)
         return 143
     out = Path(args.out)
-    import signal
-
-    interrupted = []  # a Ctrl-C now waits for the record to be written
+    interrupted, terminated = [], []  # a Ctrl-C now waits for the record, a SIGTERM to the end
     previous = signal.signal(signal.SIGINT, lambda *_: interrupted.append(True))
+    signal.signal(signal.SIGTERM, lambda *_: terminated.append(True))
     try:
         files = save_run(run, scenario, out)
     finally:
@@ -127,7 +132,9 @@ def _hil(args) -> int:
             print(f"  frames dropped: {dropped}")
         for f in files:
             print(f"  wrote {f}")
-    return 130 if interrupted and run.exit_code == 0 else run.exit_code
+    if run.exit_code == 0 and (interrupted or terminated):
+        return 143 if terminated else 130
+    return run.exit_code
 
 
 def _replay(args) -> int:
