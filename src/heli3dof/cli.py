@@ -308,6 +308,9 @@ def parser() -> argparse.ArgumentParser:
     from .tune.commands import add_parser as add_tune
 
     add_tune(sub, [limits, overrides])
+    from .report.study import add_parser as add_study_parser  # the comparative study
+
+    add_study_parser(sub)
     return p
 
 
