@@ -88,6 +88,19 @@ def test_derived_space_is_the_gains_around_their_defaults():
     assert space.build(pid, space.defaults()) == pid
 
 
+@pytest.mark.parametrize("name", ["backstepping", "rbf-adaptive", "nmpc"])
+def test_study_schemes_tune_gains_never_their_limits(name):
+    # issue 23's equal budget: without built-in gains these classes fell back to every
+    # number, so the tuner would have moved the ±20 limit, the pitch limit and the horizon
+    controller = make_controller(name)
+    space = space_for(controller)
+    tuned = {p.path.split("[")[0] for p in space.params}
+    fixed = {"limit", "pitch_limit", "horizon", "interval", "d_max", "min_v1", "regularisation"}
+    assert tuned and not tuned & fixed
+    assert tuned <= {"c1", "c2", "k", "lam", "gamma", "gamma_w", "sigma", "q", "r", "s", "terminal"}
+    assert space.build(controller, space.defaults()) == controller
+
+
 def test_space_table_sets_bounds_and_rejects_what_is_not_tunable():
     pid = make_controller("pid")
     space = space_for(pid, {"kd": {"uniform": [1.0, 50.0]}, "ki[2]": [0.0, 5.0]})

@@ -47,8 +47,11 @@ SCALES = ("log-uniform", "uniform", "integers")
 def _gains() -> dict:
     from ..controllers.adaptive import AdaptiveController
     from ..controllers.adaptive_lab import AdaptiveLabController
+    from ..controllers.backstepping import BacksteppingController
     from ..controllers.lqr import LQRController
+    from ..controllers.nmpc import NMPCController
     from ..controllers.pid import PIDController
+    from ..controllers.rbf_adaptive import RBFAdaptiveController
     from ..controllers.smc import SMCController
 
     return {
@@ -65,6 +68,11 @@ def _gains() -> dict:
             "pitch_horizon",
             "feedforward_rate_limit",
         ),
+        # the study's schemes (issue 23): their gains and weights, never the ±20 limit,
+        # the pitch limit, the horizon or the solver's options
+        BacksteppingController: ("c1", "c2", "k", "lam", "gamma"),
+        RBFAdaptiveController: ("c1", "c2", "k", "lam", "gamma_w", "sigma"),
+        NMPCController: ("q", "r", "s", "terminal"),
     }
 
 
