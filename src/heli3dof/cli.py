@@ -10,10 +10,7 @@ import sys
 import warnings
 from pathlib import Path
 
-from .errors import Heli3dofError, Heli3dofWarning
-from .io import file_stem, jsonable
-from .sim.checks import DEFAULT, Budget, budget_of
-from .validate import number
+# Only the standard library at the top: a Ctrl-C while the rest imports is caught by main().
 
 
 def _list(args) -> int:
@@ -53,6 +50,7 @@ def _command_line(args) -> str:
 def _toml(scenario) -> str | None:
     """The scenario file that rebuilds ``scenario`` (None, with a warning, if it cannot be
     written: e.g. a user controller that is not a dataclass)."""
+    from .errors import Heli3dofError, Heli3dofWarning
     from .scenario import scenario_toml
 
     try:
@@ -65,6 +63,7 @@ def _toml(scenario) -> str | None:
 
 def _run(args) -> int:
     from .analysis.rows import result_row
+    from .io import file_stem, jsonable
 
     scenario = _scenario(args)
     if args.dump_toml:
@@ -119,6 +118,7 @@ def _run(args) -> int:
 
 def _compare(args) -> int:
     from .controllers.registry import check_names
+    from .io import jsonable
     from .scenario import resolve
     from .studies.compare import DEFAULT_CONTROLLERS, run_comparison, write_comparison
 
@@ -196,14 +196,10 @@ def _sweep(args) -> int:
     from .sweep import run_sweep
 
     out = Path(args.out or Path("sweeps") / Path(args.spec).stem)
-    try:
-        outcome = run_sweep(
-            spec, out, resume=args.resume, workers=args.workers, dask=args.dask,
-            progress=None if args.quiet else sys.stderr, spec_text=spec_text,
-        )  # fmt: skip
-    except KeyboardInterrupt:
-        print(f"heli3dof: interrupted; complete it with --resume --out {out}", file=sys.stderr)
-        return 130
+    outcome = run_sweep(
+        spec, out, resume=args.resume, workers=args.workers, dask=args.dask,
+        progress=None if args.quiet else sys.stderr, spec_text=spec_text,
+    )  # fmt: skip
     for row in outcome.summary:
         print(
             f"{row['controller']}: {row['successes']}/{row['runs']} kept control "
@@ -218,6 +214,8 @@ def _sweep(args) -> int:
 
 
 def parser() -> argparse.ArgumentParser:
+    from .sim.checks import DEFAULT
+
     p = argparse.ArgumentParser(
         prog="heli3dof",
         description="Simulate the 3-DOF helicopter under the paper's adaptive controller.",
@@ -305,8 +303,11 @@ def parser() -> argparse.ArgumentParser:
     return p
 
 
-def _budget(args) -> Budget:
+def _budget(args):
     """The engine budget with the command line's --max-memory / --max-steps."""
+    from .sim.checks import DEFAULT
+    from .validate import number
+
     changes = {}
     if getattr(args, "max_memory", None) is not None:
         changes["max_memory"] = number(args.max_memory, "--max-memory [GiB]", positive=True) * 2**30
@@ -329,19 +330,69 @@ def _compile_notice(args):
     return compile_notice(sys.stderr)
 
 
+#: The exit status of a command stopped by Ctrl-C (128 + SIGINT, as a shell reports it).
+INTERRUPTED = 130
+
+
+def interrupted(exc: BaseException) -> bool:
+    """Whether ``exc`` is a Ctrl-C: a ``KeyboardInterrupt``, or the ``SystemError`` numba's
+    dispatcher raises when a compiled call returns with one pending ("returned a result with
+    an exception set"), found through the exception's cause/context chain."""
+    seen = set()
+    while exc is not None and id(exc) not in seen:
+        if isinstance(exc, KeyboardInterrupt):
+            return True
+        seen.add(id(exc))
+        exc = exc.__cause__ or exc.__context__
+    return False
+
+
+def _interrupt_advice(args) -> str:
+    """The true next step after a Ctrl-C: resuming a sweep only when its folder holds one."""
+    if getattr(args, "command", None) != "sweep" or getattr(args, "export_run", None) is not None:
+        return ""
+    from .sweep.store import MANIFEST
+
+    out = Path(args.out or Path("sweeps") / Path(args.spec).stem)
+    if (out / MANIFEST).is_file():
+        return f"; complete it with: heli3dof sweep {args.spec} --resume --out {out}"
+    return f"; nothing was kept in {out}, run the command again to start over"
+
+
 def main(argv=None) -> int:
+    """The command line; returns the exit status (0 ok, 2 bad input, 3 a run lost control,
+    130 interrupted)."""
+    holder: list = []  # the parsed arguments, once there are some
+    try:
+        return _main(argv, holder)
+    except BaseException as exc:
+        if not interrupted(exc):
+            raise
+        with contextlib.suppress(BaseException):
+            advice = _interrupt_advice(holder[0]) if holder else ""
+            print(f"heli3dof: interrupted{advice}", file=sys.stderr, flush=True)
+        return INTERRUPTED
+
+
+def _main(argv, holder: list) -> int:
+    from .errors import Heli3dofError, Heli3dofWarning
+    from .sim.checks import budget_of
+
     args = parser().parse_args(argv)
     args.argv = None if argv is None else list(argv)
+    holder.append(args)
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("once", Heli3dofWarning)
             warnings.showwarning = _warn
             with budget_of(_budget(args)), _compile_notice(args):
                 return args.func(args)
-    except Heli3dofError as exc:
-        print(f"heli3dof: error: {exc}", file=sys.stderr)
-        return 2
-    except OSError as exc:
+    except (Heli3dofError, OSError) as exc:
+        if interrupted(exc):
+            raise
+        if isinstance(exc, Heli3dofError):
+            print(f"heli3dof: error: {exc}", file=sys.stderr)
+            return 2
         print(
             f"heli3dof: error: {exc.strerror or exc}: {exc.filename or ''}".rstrip(": "),
             file=sys.stderr,

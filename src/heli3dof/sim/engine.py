@@ -17,6 +17,7 @@ from functools import lru_cache
 import numba
 import numpy as np
 
+from ..compiling import deferred_interrupt
 from ..controllers.base import check_controller
 from ..controllers.dispatch import check_kind
 from ..errors import ConfigError
@@ -169,9 +170,10 @@ def simulate(
     if hasattr(controller, "kernel") and not python:
         kind, cp, cs = controller.kernel(dt)
         control = Control(check_kind(kind), cp, cs.copy())
-        status, k_end = kernels.loop_for(control.kind, extensions.active)(
-            args[0], control, *args[1:]
-        )
+        with deferred_interrupt():  # a Ctrl-C inside the kernel would crash numba's boxing
+            status, k_end = kernels.loop_for(control.kind, extensions.active)(
+                args[0], control, *args[1:]
+            )
     else:
         status, k_end = kernels.python_loop(controller, *args)
     status = Status(status)
@@ -385,9 +387,10 @@ def simulate_batch(
     )  # fmt: skip
     module = lanes if method == "lanes" else kernels
     extended = any(e.active for e in extensions)
-    status, samples, metrics = module.batch_for(kind, extended, parallel)(
-        tables, Timing(dt, substeps, limits.vector(dt)), n_sig, series,
-        4 * numba.get_num_threads(),
-    )  # fmt: skip
+    with deferred_interrupt():  # a Ctrl-C inside the kernel would crash numba's boxing
+        status, samples, metrics = module.batch_for(kind, extended, parallel)(
+            tables, Timing(dt, substeps, limits.vector(dt)), n_sig, series,
+            4 * numba.get_num_threads(),
+        )  # fmt: skip
     kept = series if keep_series else (None, None, None, None)
     return BatchResult(status, samples, metrics, dt, limits, *kept)

@@ -1,0 +1,182 @@
+"""What a user sees around numba: a notice when a kernel compiles, with a measured estimate of
+the wait, and Ctrl-C held back while a compiled kernel runs.
+
+**The compile notice.** numba fires ``numba:compile`` only for a true compile, never for a load
+from the disk cache. The first time a heli3dof kernel (a top-level one: the single run, a
+batch, the gym's step) compiles, one line goes to stderr::
+
+    heli3dof: compiling the batch kernel for 'adaptive', once per install (≈ 41 s last time)
+
+The estimate is the time that kernel's compile took the last time on this machine (stored in
+``compile-times.json`` in the kernel cache's base folder), else the figure measured on the
+2-core reference machine (``REFERENCE_SECONDS``). Every compile is timed and stored. The notice
+is on in the command line and in the Python API (the gym's first compile too);
+``HELI3DOF_COMPILE_NOTICE=0`` silences it.
+
+**Ctrl-C inside a compiled call.** A SIGINT that arrives while a compiled kernel runs raises
+``KeyboardInterrupt`` when numba boxes the results, and numba then crashes
+(``SystemError: … returned a result with an exception set``, or a segmentation fault).
+``deferred_interrupt()`` around the call holds a SIGINT until the kernel returns and raises
+``KeyboardInterrupt`` then; during a compile (pure Python) it interrupts at once.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import signal
+import sys
+import threading
+import time
+
+from numba.core import event
+
+#: Cold compile times [s] of the top-level kernels on the 2-core reference machine, used until
+#: this machine has timed its own. Measured with an empty cache (``HELI3DOF_CACHE_DIR=$(mktemp
+#: -d)``): ``heli3dof run nominal`` (loop), ``heli3dof sweep examples/sweep-grid.toml``
+#: (batch), ``python benchmarks/bench_gym.py`` (gym).
+REFERENCE_SECONDS = {"loop": 15.0, "batch": 40.0, "gym": 45.0}
+_WHAT = {"loop": "single-run kernel", "batch": "batch kernel", "gym": "gym kernel"}
+_TIMES = "compile-times.json"
+
+
+def _family(func) -> str | None:
+    """Which top-level kernel ``func`` is (``loop``, ``batch``, ``gym``), None if it is not a
+    heli3dof kernel a user waits for."""
+    module = getattr(func, "__module__", "") or ""
+    if not module.startswith("heli3dof."):
+        return None
+    name = getattr(func, "__name__", "")
+    if module.startswith("heli3dof.gym"):
+        return "gym" if not name.startswith("_") or "step" in name else None
+    if name.startswith("batch"):
+        return "batch"
+    if name.startswith("loop") or name.startswith("run"):
+        return "loop"
+    return None
+
+
+class _Tracker(event.Listener):
+    """Counts the compiles in progress (Ctrl-C interrupts a compile at once) and times and
+    announces the top-level heli3dof ones."""
+
+    def __init__(self):
+        self.depth = 0
+        self.stream = None  # None: sys.stderr at the time of the notice
+        self.started: list[tuple[str | None, str, float]] = []
+        self.announced: set[str] = set()
+
+    def on_start(self, ev) -> None:
+        self.depth += 1
+        func = getattr(ev.data.get("dispatcher"), "py_func", None)
+        family = _family(func) if self.depth == 1 else None
+        key = f"{family}:{getattr(func, '__qualname__', '')}" if family else ""
+        self.started.append((family, key, time.perf_counter()))
+        if family and _enabled() and family not in self.announced:
+            self.announced.add(family)
+            with contextlib.suppress(Exception):
+                print(f"heli3dof: {notice(family, key)}", file=self.stream or sys.stderr,
+                      flush=True)  # fmt: skip
+
+    def on_end(self, ev) -> None:
+        self.depth = max(0, self.depth - 1)
+        if not self.started:
+            return
+        family, key, t0 = self.started.pop()
+        if family and ev.data.get("exc_info") in (None, (None, None, None)):
+            _store(key, time.perf_counter() - t0)
+
+
+def _enabled() -> bool:
+    return os.environ.get("HELI3DOF_COMPILE_NOTICE", "1").strip().lower() not in ("0", "no", "")
+
+
+def _times_path():
+    from .jit import cache_folder
+
+    return cache_folder().parent / _TIMES
+
+
+def measured_times() -> dict[str, float]:
+    """The compile times [s] this machine measured, by kernel (``family:qualname``)."""
+    with contextlib.suppress(OSError, ValueError, TypeError):
+        data = json.loads(_times_path().read_text())
+        return {str(k): float(v) for k, v in data.items()}
+    return {}
+
+
+def _store(key: str, seconds: float) -> None:
+    from .io import atomic_write
+
+    with contextlib.suppress(Exception):
+        times = measured_times()
+        times[key] = round(seconds, 1)
+        with atomic_write(_times_path()) as fh:
+            json.dump(times, fh, indent=1, sort_keys=True)
+
+
+def estimate(family: str, key: str = "") -> tuple[float, str]:
+    """(seconds, where the figure comes from) for a compile of ``family``: this kernel's last
+    time here, else the slowest kernel of the family timed here, else the reference machine."""
+    times = measured_times()
+    if key in times:
+        return times[key], "last time"
+    mine = [v for k, v in times.items() if k.startswith(f"{family}:")]
+    if mine:
+        return max(mine), "measured here"
+    return REFERENCE_SECONDS[family], "on a 2-core machine"
+
+
+def notice(family: str, key: str = "") -> str:
+    """The line printed when ``family``'s kernel compiles."""
+    seconds, source = estimate(family, key)
+    return (f"compiling the {_WHAT[family]}, once per install (≈ {seconds:.0f} s {source}); "
+            "later runs load it from the cache")  # fmt: skip
+
+
+_TRACKER = _Tracker()
+event.register("numba:compile", _TRACKER)
+
+
+@contextlib.contextmanager
+def compile_notice(stream=None):
+    """Inside the block, print the compile notice on ``stream`` (default: stderr)."""
+    previous, _TRACKER.stream = _TRACKER.stream, stream
+    try:
+        yield
+    finally:
+        _TRACKER.stream = previous
+
+
+def compiling() -> bool:
+    """Whether numba is compiling now (in this process)."""
+    return _TRACKER.depth > 0
+
+
+@contextlib.contextmanager
+def deferred_interrupt():
+    """Hold a Ctrl-C (SIGINT) that arrives inside the block until the block ends, then raise
+    ``KeyboardInterrupt``; while numba compiles, raise it at once. Only in the main thread and
+    only when Python's own SIGINT handler is installed (else a no-op)."""
+    if (threading.current_thread() is not threading.main_thread()
+            or signal.getsignal(signal.SIGINT) is not signal.default_int_handler):  # fmt: skip
+        yield
+        return
+    caught: list[int] = []
+
+    def hold(signum, frame):
+        if compiling():
+            raise KeyboardInterrupt
+        caught.append(signum)
+
+    signal.signal(signal.SIGINT, hold)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+    if caught:
+        raise KeyboardInterrupt
+
+
+__all__ = ["compile_notice", "compiling", "deferred_interrupt", "estimate", "measured_times"]

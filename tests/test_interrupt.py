@@ -1,0 +1,110 @@
+"""Ctrl-C: every command, interrupted at any moment (importing, compiling, inside a compiled
+batch, between chunks), prints one line, exits 130, and its advice is true."""
+
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import pytest
+
+from heli3dof.cli import INTERRUPTED, interrupted
+
+ROOT = Path(__file__).parents[1]
+SWEEP = str(ROOT / "examples" / "sweep-montecarlo.toml")
+
+
+def test_numbas_wrapped_interrupt_is_an_interrupt():
+    # numba's dispatcher turns a KeyboardInterrupt pending at return into a SystemError whose
+    # cause is the interrupt; an error raised while handling an interrupt is one too.
+    try:
+        try:
+            raise KeyboardInterrupt
+        except KeyboardInterrupt as exc:
+            raise SystemError(
+                "CPUDispatcher(<batch>) returned a result with an exception set"
+            ) from exc
+    except SystemError as wrapped:
+        assert interrupted(wrapped)
+    try:
+        try:
+            raise KeyboardInterrupt
+        except KeyboardInterrupt:
+            raise OSError("cleanup failed")  # noqa: B904
+    except OSError as during:
+        assert interrupted(during)
+    assert not interrupted(SystemError("returned a result with an exception set"))
+    assert not interrupted(ValueError("x"))
+
+
+def _interrupt(args, *, when, env=None, timeout=180):
+    """Run ``heli3dof args``, send SIGINT when ``when(stderr so far)`` is true; (returncode,
+    stderr)."""
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "heli3dof.cli", *args], stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE, text=True, env={**os.environ, **(env or {})},
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+    )  # fmt: skip
+    err: list[str] = []
+    reader = threading.Thread(target=lambda: err.extend(iter(lambda: proc.stderr.read(1), "")))
+    reader.start()
+    t0 = time.monotonic()
+    while proc.poll() is None and not when("".join(err), time.monotonic() - t0):
+        time.sleep(0.05)
+    assert proc.poll() is None, f"finished before the interrupt: {''.join(err)}"
+    proc.send_signal(signal.SIGINT)
+    proc.wait(timeout=timeout)
+    reader.join(5)
+    return proc.returncode, "".join(err).replace("\r", "\n")
+
+
+def _last_line(stderr: str) -> str:
+    lines = [ln for ln in stderr.splitlines() if ln.strip()]
+    assert "Traceback" not in stderr and "SystemError" not in stderr, stderr
+    return lines[-1]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("delay", [0.3, 4.0, 9.0])
+def test_sweep_interrupted_at_any_moment(tmp_path, delay):
+    out = tmp_path / "x"
+    rc, err = _interrupt(["sweep", SWEEP, "--out", str(out), "--runs", "40000"],
+                         when=lambda _, t: t > delay)  # fmt: skip
+    assert rc == INTERRUPTED, err
+    line = _last_line(err)
+    assert line.startswith("heli3dof: interrupted"), err
+    if "--resume" in line:  # the advice is true: there is a sweep to resume
+        assert (out / "sweep.json").is_file()
+    else:
+        assert not (out / "sweep.json").exists()
+
+
+@pytest.mark.slow
+def test_sweep_interrupted_after_a_chunk_can_resume(tmp_path):
+    out = tmp_path / "x"
+    rc, err = _interrupt(
+        ["sweep", SWEEP, "--out", str(out), "--runs", "40000"],
+        when=lambda _, t: any((out / "runs").glob("part-*.parquet")),
+    )
+    assert rc == INTERRUPTED
+    assert "--resume --out" in _last_line(err) and (out / "sweep.json").is_file()
+
+
+@pytest.mark.slow
+def test_interrupted_while_compiling(tmp_path):
+    # An empty kernel cache: the interrupt lands in numba's compiler (Python), at once.
+    env = {"HELI3DOF_CACHE_DIR": str(tmp_path / "cache")}
+    rc, err = _interrupt(["run", "nominal"], env=env, timeout=30,
+                         when=lambda e, t: "compiling" in e and t > 2)  # fmt: skip
+    assert rc == INTERRUPTED
+    assert _last_line(err) == "heli3dof: interrupted"
+
+
+@pytest.mark.slow
+def test_reproduce_interrupted(tmp_path):
+    rc, err = _interrupt(["reproduce", "--out", str(tmp_path / "r")], when=lambda _, t: t > 6)
+    assert rc == INTERRUPTED
+    assert _last_line(err) == "heli3dof: interrupted"
