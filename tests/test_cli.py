@@ -8,7 +8,7 @@ import sys
 import pandas as pd
 import pytest
 
-from heli3dof.cli import main
+from heli3dof.cli import EXIT_STATUS, LOST_CONTROL, main, parser
 
 
 def run_cli(*args):
@@ -53,9 +53,12 @@ def test_run_scenario_file(tmp_path, capsys):
     assert summary["metrics"]["sigma_e"] == summary["sigma_e"]
 
 
-def test_lost_control_is_reported_not_crashed(capsys):
-    assert main(["run", "disturbances", "--json"]) == 0
+def test_lost_control_is_reported_not_crashed(capsys, tmp_path):
+    # Exit status 3 (documented in --help) tells a script the run lost control; the summary
+    # and the files are written all the same.
+    assert main(["run", "disturbances", "--json", "--out", str(tmp_path)]) == LOST_CONTROL
     summary = json.loads(capsys.readouterr().out)
+    assert all(os.path.exists(f) for f in summary["files"]) and len(summary["files"]) == 2
     assert summary["success"] is False
     assert "at t =" in summary["message"]
     assert summary["t_fail"] > 0
@@ -93,6 +96,11 @@ def test_help_on_every_command():
         proc = run_cli(*args)
         assert proc.returncode == 0 and "usage: heli3dof" in proc.stdout, args
     assert all(c in run_cli("--help").stdout for c in commands)
+
+
+def test_exit_statuses_are_documented():
+    assert "3 run: the run lost control" in EXIT_STATUS
+    assert EXIT_STATUS in " ".join(parser().format_help().split())
 
 
 def test_example_scenario_file_uses_every_section(capsys):

@@ -63,7 +63,7 @@ def test_run_comparison_rows_follow_the_columns(comparison):
             row["sigma_c_v1"] + row["sigma_c_v2"] + row["sigma_c_u2"], rel=1e-14
         )
         assert 0.0 <= row["saturation_fraction"] <= 1.0
-        ideal_only = ("sigma_e_ideal", "degradation")  # NaN: these scenarios are ideal
+        ideal_only = ("sigma_e_ideal", "degradation", "t_fail")  # NaN: ideal scenarios, kept
         assert all(math.isfinite(row[k]) for k in COLUMNS[5:] if k not in ideal_only)
         assert all(math.isnan(row[k]) for k in ideal_only)
 
@@ -77,7 +77,7 @@ def test_rows_are_the_metrics_of_the_stored_runs(comparison):
         assert result.t[-1] == pytest.approx(SHORT)
         m = result.metrics(scenarios[row["scenario"]].events())
         for key in COLUMNS[5:]:
-            if key not in ("sigma_e_eps_psi", "sigma_e_ideal", "degradation"):
+            if key not in ("sigma_e_eps_psi", "sigma_e_ideal", "degradation", "t_fail"):
                 assert row[key] == m[key], key
     # LQR has no θ*: its pitch error is identically zero, so σ_e is its roll + yaw part.
     for row in comparison.rows:
@@ -111,6 +111,26 @@ def test_write_comparison_files(comparison, tmp_path):
         data = (out / name).read_bytes()
         assert data.startswith(PNG_MAGIC) and len(data) > 10_000
     assert not [p for p in out.iterdir() if p.name.startswith(".")]  # no temporary files left
+
+
+def test_lost_runs_never_rank_ahead_and_their_sigma_is_partial():
+    # Issue 26: on the disturbance preset the paper's controller and its robust variant lose
+    # control; σ_e over the seconds before a loss is lower than PID's whole-run σ_e, so a
+    # table in run order listed the losses as the best. Kept runs come first; a lost run's
+    # σ_e is marked partial with the time of the loss.
+    names = ("adaptive", "adaptive-robust", "pid")
+    rows = run_comparison([PRESETS["disturbances"]], names).rows
+    kept = [r["success"] for r in rows]
+    assert kept == sorted(kept, reverse=True) and True in kept and False in kept
+    assert {r["controller"] for r in rows} == set(names)
+    lines = table_markdown(rows).splitlines()[2:]
+    for row, line in zip(rows, lines, strict=True):
+        sigma = line.strip("|").split("|")[3].strip()
+        if row["success"]:
+            assert math.isnan(row["t_fail"]) and "partial" not in sigma
+        else:
+            assert 0 < row["t_fail"] < PRESETS["disturbances"].duration
+            assert sigma.endswith(f"(partial: lost at {row['t_fail']:.3g} s)")
 
 
 def test_write_comparison_without_figures(comparison, tmp_path):

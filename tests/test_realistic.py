@@ -659,11 +659,13 @@ def test_scenario_sections_override_single_fields():
 
 @pytest.mark.parametrize("name", ["quanser-nominal", "realistic"])
 def test_realistic_presets_run_from_the_cli(name, capsys):
-    assert main(["run", name, "--json"]) == 0
+    # The paper's controller loses control on quanser-nominal: exit status 3, not 0.
+    status = main(["run", name, "--json"])
     out = json.loads(capsys.readouterr().out)
     scenario = scenarios.PRESETS[name]
     assert scenario.extensions.active and scenario.sensors.active
     r = scenario.run()
+    assert status == (0 if r.success else 3)
     saturation = out["metrics"]["actuator_saturation"]
     assert saturation == r.metrics()["actuator_saturation"]
     assert saturation == pytest.approx(r.signals["actuator_saturated"][:-1].mean(), rel=1e-15)

@@ -12,6 +12,14 @@ from pathlib import Path
 
 # Only the standard library at the top: a Ctrl-C while the rest imports is caught by main().
 
+#: Exit status of ``heli3dof run`` when the run lost control (its files are written all the same).
+LOST_CONTROL = 3
+EXIT_STATUS = (
+    "exit status: 0 done (run: the run kept control), 2 bad input (one line "
+    "'heli3dof: error: ...'), 3 run: the run lost control (its output is written all the "
+    "same), 130 interrupted (Ctrl-C)"
+)
+
 
 def _list(args) -> int:
     from .controllers.registry import CONTROLLERS, describe
@@ -113,7 +121,7 @@ def _run(args) -> int:
                   f"motors clipped {100 * m['actuator_saturation']:.1f} %")  # fmt: skip
         for f in summary.get("files", []):
             print(f"  wrote {f}")
-    return 0
+    return 0 if result.success else LOST_CONTROL
 
 
 def _compare(args) -> int:
@@ -219,6 +227,7 @@ def parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="heli3dof",
         description="Simulate the 3-DOF helicopter under the paper's adaptive controller.",
+        epilog=EXIT_STATUS,
     )
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
     lst = sub.add_parser("list", help="list the scenario presets and the controllers")
@@ -245,7 +254,7 @@ def parser() -> argparse.ArgumentParser:
         help=f"RK4 steps budget of one engine call (default {DEFAULT.max_steps:g})",
     )
     run = sub.add_parser("run", help="run one preset or scenario file",
-                         parents=[limits, overrides])  # fmt: skip
+                         parents=[limits, overrides], epilog=EXIT_STATUS)  # fmt: skip
     run.add_argument("scenario", metavar="PRESET_OR_FILE.toml")
     run.add_argument(
         "--controller",

@@ -31,3 +31,28 @@ def batch_columns(batch) -> dict[str, np.ndarray]:
         "sigma_c": col["sigma_c_v1"] + col["sigma_c_v2"] + col["sigma_c_u2"],
         **col,
     }
+
+
+def partial_note(row: dict) -> str:
+    """ "" for a run that kept control; else "partial: lost at 4.13 s": its σ_e and σ_c cover
+    only the seconds before the loss and are not comparable with a whole run's."""
+    if row.get("success", True):
+        return ""
+    t = row.get("t_fail")
+    when = f" at {t:.3g} s" if t is not None and np.isfinite(t) else ""
+    return f"partial: lost{when}"
+
+
+def measured_cell(row: dict, key: str = "sigma_e", digits: int = 4) -> str:
+    """A metric of ``row`` for a table: the number, and for a lost run "(partial: lost at
+    4.13 s)" after it."""
+    value = row.get(key)
+    text = "–" if value is None or not np.isfinite(value) else f"{value:.{digits}g}"
+    note = partial_note(row)
+    return f"{text} ({note})" if note else text
+
+
+def kept_first(rows: list[dict]) -> list[dict]:
+    """``rows`` with every run that kept control before every run that lost it, otherwise in
+    their order (a table never lists a lost run ahead of a kept one)."""
+    return sorted(rows, key=lambda r: not r.get("success", True))

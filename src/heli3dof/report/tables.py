@@ -9,6 +9,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from ..analysis.measures import FINAL_WINDOW, TOL
+from ..analysis.rows import partial_note
 from ..model.disturbances import ANGLE_AXES as AXES
 
 if TYPE_CHECKING:
@@ -52,6 +53,14 @@ def fmt(value, digits: int = 3) -> str:
     if value == 0:
         return "0"
     return f"{value:.{digits}g}"
+
+
+def measured(row: dict, key: str = "sigma_e", digits: int = 4) -> str:
+    """``fmt`` of ``row[key]``, marked "(partial: lost at 4.13 s)" for a run that lost control
+    (its σ_e covers only the seconds before the loss)."""
+    note = partial_note(row)
+    text = fmt(row.get(key), digits)
+    return f"{text} ({note})" if note else text
 
 
 def pct(value) -> str:
@@ -121,8 +130,8 @@ def metrics_markdown(runs: list[Run]) -> str:
     a_rows, b_rows = [], []
     for run in runs:
         m = run.measured
-        a_rows.append([m["experiment"], fmt(m["success"]), fmt(m.get("sigma_e"), 4),
-                       fmt(m.get("sigma_c"), 4), triple(m, "sigma_e"), triple(m, "max_abs_e"),
+        a_rows.append([m["experiment"], fmt(m["success"]), measured(m, "sigma_e"),
+                       measured(m, "sigma_c"), triple(m, "sigma_e"), triple(m, "max_abs_e"),
                        triple(m, "rms_e"), m["message"]])  # fmt: skip
         rel = [pct(m.get(f"{k}_rel_error", math.nan)) for k in ESTIMATE_LABELS]
         b_rows.append([m["experiment"], triple(m, "settling"), triple(m, "final_abs_e"),

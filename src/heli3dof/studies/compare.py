@@ -9,7 +9,7 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
-from ..analysis.rows import result_row
+from ..analysis.rows import kept_first, measured_cell, result_row
 from ..controllers import make_controller
 from ..io import atomic_write
 from ..scenario import Scenario
@@ -23,7 +23,7 @@ COLUMNS = (
     "scenario", "controller", "gains", "success", "message", "sigma_e", "sigma_e_eps_psi",
     "sigma_e_eps", "sigma_e_psi", "sigma_e_theta", "sigma_c", "sigma_c_v1", "sigma_c_v2",
     "sigma_c_u2", "max_abs_e_eps", "max_abs_e_psi", "max_abs_e_theta", "saturation_fraction",
-    "actuator_saturation", "control_variation", "sigma_e_ideal", "degradation",
+    "actuator_saturation", "control_variation", "sigma_e_ideal", "degradation", "t_fail",
 )  # fmt: skip
 
 
@@ -52,6 +52,9 @@ def run_comparison(
 ) -> Comparison:
     """Run every controller (registry names or ``module:Class``) on every scenario.
 
+    Rows: per scenario, the controllers that kept control first, then those that lost it
+    (σ_e of a lost run covers only the seconds before the loss; the tables mark it partial).
+
     A controller runs as its scenario configures it when the scenario names it (a scenario
     file's ``[controller]`` table), else with its registry defaults; ``overrides`` (dotted
     paths, ``scenario.paths.override``) then apply to each run, a ``controller.`` path to
@@ -68,6 +71,7 @@ def run_comparison(
 
     results, rows = {}, []
     for scenario in scenarios:
+        scenario_rows = []
         realistic = scenario.extensions.active or scenario.sensors.active
         for name in controllers:
             controller = make_controller(name, base=scenario.controller)
@@ -78,13 +82,15 @@ def run_comparison(
             result = run.run()
             m = result_row(result, run.events())
             m["sigma_e_ideal"] = m["degradation"] = math.nan
+            m["t_fail"] = math.nan if m["t_fail"] is None else m["t_fail"]  # [s], NaN: kept
             if realistic:
                 m |= versus_ideal(run, m["sigma_e"])
             gains = "defaults" if run.controller == make_controller(name) else "scenario"
             row = {"scenario": scenario.name, "controller": label, "gains": gains}
             row |= {k: m[k] for k in COLUMNS if k in m}
             results[(scenario.name, label)] = result
-            rows.append(row)
+            scenario_rows.append(row)
+        rows += kept_first(scenario_rows)
     return Comparison(results, rows)
 
 
@@ -106,7 +112,7 @@ def table_markdown(rows: list[dict]) -> str:
         cells = (
             r["scenario"], r["controller"] + ("" if r["gains"] == "defaults" else " (scenario)"),
             "yes" if r["success"] else f"no: {r['message']}",
-            f"{r['sigma_e']:.4g}", f"{r['sigma_e_eps_psi']:.4g}", f"{r['sigma_c']:.4g}",
+            measured_cell(r), measured_cell(r, "sigma_e_eps_psi"), measured_cell(r, "sigma_c"),
             " / ".join(f"{r[f'max_abs_e_{a}']:.3g}" for a in ("eps", "psi", "theta")),
             f"{100 * r['saturation_fraction']:.1f} %", f"{r['control_variation']:.4g}",
         )  # fmt: skip

@@ -20,7 +20,7 @@ from ..judges import (
     ratio,
 )
 from ..outline import ref
-from ..tables import fmt, fmt_tuple, markdown_table, pct
+from ..tables import fmt, fmt_tuple, markdown_table, measured, pct
 from .claims import effort_scale, hover_text
 from .figures import COMPARISON_FIGURE
 
@@ -124,9 +124,9 @@ def render(ctx: ReportContext) -> str:
     for name, r in rows.items():
         paper = PAPER_TABLE2_ALL.get(name, (None, None))
         table.append([
-            name, PAPER_COLUMNS.get(name, "— (ours)"), fmt(paper[0]), fmt(r["sigma_e"], 4),
-            fmt(r["sigma_e_eps_psi"], 4), fmt(r["sigma_e_theta"], 4), fmt(paper[1]),
-            fmt(r["sigma_c"], 4), fmt(r["sigma_c_v2"] + r["sigma_c_u2"], 4),
+            name, PAPER_COLUMNS.get(name, "— (ours)"), fmt(paper[0]), measured(r, "sigma_e"),
+            measured(r, "sigma_e_eps_psi"), measured(r, "sigma_e_theta"), fmt(paper[1]),
+            measured(r, "sigma_c"), fmt(r["sigma_c_v2"] + r["sigma_c_u2"], 4),
             fmt(r["control_variation"], 4), fmt(r["final_abs_e"]),
             "yes" if r["success"] else f"no: {r['message']}",
         ])  # fmt: skip

@@ -8,7 +8,7 @@ import dataclasses
 
 from ...scenario import PRESETS
 from ..context import ReportContext
-from ..tables import fmt, markdown_table, pct
+from ..tables import fmt, markdown_table, measured, pct
 from .figures import LAB_FIGURE
 
 TITLE = "The lab plant (not in the paper)"
@@ -50,7 +50,7 @@ def render(ctx: ReportContext) -> str:
     ]
     table = [
         [r["scenario"], r["controller"], fmt(r["success"]) if r["success"]
-         else f"no ({r['message']})", fmt(r["sigma_e"]),
+         else f"no ({r['message']})", measured(r, "sigma_e", 3),
          fmt(r["sigma_e_ideal"]) if r["ideal_success"] else "lost", fmt(r["degradation"]),
          pct(r["saturation_fraction"]), pct(r["actuator_saturation"]),
          f"{fmt(r['stop_time'])} s"]

@@ -21,7 +21,7 @@ from ..claims import ROBUST_TARGETS, assess_robust
 from ..context import ReportContext
 from ..judges import HOLDS, ratio
 from ..outline import ref
-from ..tables import AXES, fmt, fmt_tuple, markdown_table, pct
+from ..tables import AXES, fmt, fmt_tuple, markdown_table, measured, pct
 
 TITLE = f"Robust variant ({ROBUST_CONTROLLER})"
 #: The command that prints the Monte Carlo summary with the full number of draws.
@@ -114,7 +114,7 @@ def render(ctx: ReportContext) -> str:
     rows = []
     for name, run in study.runs.items():
         rm = run.measured
-        rows.append([name, fmt(rm["success"]), fmt(rm.get("sigma_e"), 4),
+        rows.append([name, fmt(rm["success"]), measured(rm, "sigma_e"),
                      " / ".join(fmt(rm.get(f"sigma_e_{a}")) for a in AXES),
                      fmt(rm.get("sigma_c"), 4), fmt(rm.get("final_abs_e")),
                      pct(rm.get("saturation_fraction"))])  # fmt: skip
@@ -135,7 +135,7 @@ def render(ctx: ReportContext) -> str:
         nominal = study.runs.get("nominal")
         nom_swing = (theta_swings(nominal.result, nominal.scenario.reference.step_times("psi"))
                      if nominal else [])  # fmt: skip
-        prow = [[p["label"], fmt(p["gamma_psi"], 4), fmt(p["success"]), fmt(p["sigma_e"], 4),
+        prow = [[p["label"], fmt(p["gamma_psi"], 4), fmt(p["success"]), measured(p, "sigma_e"),
                  " / ".join(fmt(p[f"sigma_e_{a}"]) for a in AXES),
                  f"{fmt(p['P_psi_at_step'])} of {fmt(p['P_psi_true'])}",
                  ", ".join(fmt(s, 2) for s in p["swings"])] for p in probe]  # fmt: skip
