@@ -57,7 +57,8 @@ METRIC_COLUMNS = (
     "settling_eps", "settling_psi", "settling_theta", "saturation_fraction",
     "P_eps_J_rel_error", "P_eps_G_rel_error", "P_psi_rel_error", "P_theta_rel_error",
 )  # fmt: skip
-VERDICT = r"(holds|holds with a caveat|does not hold)"
+VERDICT = (r"(holds|holds with a caveat|does not hold"
+           r"|not reproduced \(ours (?:lower|higher|lower and higher)\))")  # fmt: skip
 REPORT_SOURCE = Path(heli3dof.__file__).parent / "report"
 
 
@@ -474,9 +475,16 @@ def test_precision_and_table2_verdicts():
     assert judges.judge_precision(late(0.03)).verdict == CAVEAT
     assert judges.judge_precision(late(0.2)).verdict == FAILS
     assert judges.judge_precision(late(math.nan)).verdict == FAILS
-    for ours, verdict in ((0.05, CAVEAT), (0.08, CAVEAT), (0.5, FAILS), (0.005, FAILS)):
+    # A number to reproduce: outside the band it is "not reproduced", with the side ours is on
+    # (a σ_e 4× lower than the paper's is not a worse controller: issue 26).
+    cases = ((0.05, CAVEAT), (0.08, CAVEAT), (0.5, judges.HIGHER), (0.005, judges.LOWER),
+             (math.nan, FAILS))  # fmt: skip
+    for ours, verdict in cases:
         m = {"success": True, "sigma_e": ours}
         assert judges.judge_table2(m, "sigma_e", 0.05).verdict == verdict, ours
+    assert judges.judge_table2({"success": False, "message": "x"}, "sigma_e", 0.05).verdict == FAILS
+    assert judges.not_reproduced([0.1, 5.0]) == judges.APART
+    assert judges.worst([CAVEAT, judges.LOWER]) == judges.LOWER
 
 
 @pytest.mark.slow
@@ -674,12 +682,13 @@ def test_table2_ratio_verdicts():
 
     assert ratios("sigma_e", 8.0, 15.2) == CAVEAT  # never better: the setups differ
     assert ratios("sigma_e", 15.9, 30.0) == CAVEAT
-    assert ratios("sigma_e", 16.1, 15.2) == FAILS
-    assert ratios("sigma_e", 8.0, 30.5) == FAILS
-    assert ratios("sigma_e", 8.0, 7.5) == FAILS
+    assert ratios("sigma_e", 16.1, 15.2) == judges.HIGHER  # the side of those outside the band
+    assert ratios("sigma_e", 8.0, 30.5) == judges.HIGHER
+    assert ratios("sigma_e", 8.0, 7.5) == judges.LOWER
+    assert ratios("sigma_e", 3.0, 31.0) == judges.APART
     assert ratios("sigma_c", 0.8, 1.64) == CAVEAT
-    assert ratios("sigma_c", 0.49, 1.64) == FAILS
-    assert ratios("sigma_c", 1.0, 13.4) == FAILS
+    assert ratios("sigma_c", 0.49, 1.64) == judges.LOWER
+    assert ratios("sigma_c", 1.0, 13.4) == judges.HIGHER
 
 
 # ----------------------------------------------------------------------------- plots

@@ -21,7 +21,22 @@ from ..studies.robust import EXCITATION, ROBUST_CONTROLLER, SIGMA_PRESETS
 from .tables import AXES, ESTIMATE_LABELS, GREEK, fmt, pct
 
 HOLDS, CAVEAT, FAILS = "holds", "holds with a caveat", "does not hold"
-_RANK = {HOLDS: 0, CAVEAT: 1, FAILS: 2}
+#: Verdicts of a claim that is a number to reproduce (Table 2) when ours is outside the band:
+#: "not reproduced", with the side ours lies on, so no reader takes a lower σ_e for a worse
+#: controller. They rank with FAILS.
+LOWER, HIGHER, APART = (f"not reproduced (ours {side})" for side in
+                        ("lower", "higher", "lower and higher"))  # fmt: skip
+NOT_REPRODUCED = (LOWER, HIGHER, APART)
+_RANK = {HOLDS: 0, CAVEAT: 1, FAILS: 2, LOWER: 2, HIGHER: 2, APART: 2}
+
+
+def not_reproduced(ratios) -> str:
+    """The "not reproduced" verdict for ``ratios`` (ours / paper's) outside the band."""
+    sides = {r < 1.0 for r in ratios if not math.isnan(r)}
+    return (
+        FAILS if not sides else LOWER if sides == {True} else HIGHER if sides == {False} else APART
+    )
+
 
 # ----------------------------------------------------------------------------- thresholds
 
@@ -218,7 +233,8 @@ def judge_precision(m: dict) -> Verdict:
 
 def judge_table2(m: dict, key: str, paper: float) -> Verdict:
     """Our value of ``key`` within TABLE2_FACTOR of the paper's: "holds with a caveat" (the
-    paper's run length and amplitudes are unknown); otherwise "does not hold"."""
+    paper's run length and amplitudes are unknown); otherwise "not reproduced (ours lower)"
+    or "(ours higher)" ("does not hold" when ours is not a number)."""
     lost = _lost(m)
     if lost:
         return lost
@@ -227,7 +243,7 @@ def judge_table2(m: dict, key: str, paper: float) -> Verdict:
     text = f"ours {fmt(ours)} vs paper {fmt(paper)} (ratio {fmt(r)})"
     if 1.0 / TABLE2_FACTOR <= r <= TABLE2_FACTOR:
         return Verdict(CAVEAT, text)
-    return Verdict(FAILS, text)
+    return Verdict(not_reproduced([r]), text)
 
 
 # ----------------------------------------------------------------------------- comparison
@@ -391,7 +407,8 @@ def paper_ratios(key: str) -> dict[str, float]:
 
 def judge_table2_ratios(rows: dict, key: str) -> Verdict:
     """Our PID/proposed and SMC/proposed ratios of ``key`` both within TABLE2_FACTOR of the
-    paper's: "holds with a caveat" (the setups differ); otherwise "does not hold"."""
+    paper's: "holds with a caveat" (the setups differ); otherwise "not reproduced" with the side
+    of the ratios outside the band."""
     bad = _not_ready(rows, PAPER_THREE)
     if bad:
         return bad
@@ -399,9 +416,10 @@ def judge_table2_ratios(rows: dict, key: str) -> Verdict:
     ours = {n: ratio(rows[n][key], rows["adaptive"][key]) for n in paper}
     text = "; ".join(f"{paper_label(n)}/proposed ours {fmt(ours[n])} vs paper {fmt(paper[n])}"
                      for n in paper)  # fmt: skip
-    if all(1.0 / TABLE2_FACTOR <= ours[n] / paper[n] <= TABLE2_FACTOR for n in paper):
+    within = {n: 1.0 / TABLE2_FACTOR <= ours[n] / paper[n] <= TABLE2_FACTOR for n in paper}
+    if all(within.values()):
         return Verdict(CAVEAT, text)
-    return Verdict(FAILS, text)
+    return Verdict(not_reproduced(ours[n] / paper[n] for n in paper if not within[n]), text)
 
 
 # ----------------------------------------------------------------------------- robust targets

@@ -22,6 +22,7 @@ from ..judges import (
     HOLDS,
     IC_HORIZON,
     JUMP_RECOVERY,
+    NOT_REPRODUCED,
     OVERSHOOT,
     PAPER_TABLE2,
     PRECISION_CAVEAT,
@@ -82,8 +83,9 @@ def _thresholds() -> list[str]:
         f"- sine: max |e| after {PRECISION_SKIP:g} s < {PRECISION_HOLDS} rad holds, < "
         f"{PRECISION_CAVEAT} rad holds with a caveat;",
         f"- Table 2: within a factor {TABLE2_FACTOR:g} holds with a caveat (the setup is "
-        "unknown), otherwise does not hold; the same for the PID/proposed and SMC/proposed "
-        "ratios;",
+        "unknown), otherwise not reproduced, with the side ours lies on (ours lower / "
+        "higher: a number to reproduce, not a better or worse controller); the same for the "
+        "PID/proposed and SMC/proposed ratios;",
         f"- comparison: ranking by σ_e and σ_c of the paper's three controllers (adaptive, "
         f"pid, smc = sign SMC); “equal control effort”: σ_c of PID within ±{EFFORT_EQUAL:.0%} "
         f"of the proposed method's (a caveat when σ_c of v2 + u2 differs by more than a "
@@ -146,6 +148,7 @@ def render(ctx: ReportContext) -> str:
     claim_rows = [[i, c.experiment, c.source, f"“{c.quote}”", c.test, v.measured,
                    f"**{v.verdict}**"] for i, c, v in ctx.numbered()]  # fmt: skip
     counts = {k: sum(v.verdict == k for _, v in verdicts) for k in (HOLDS, CAVEAT, FAILS)}
+    counts["apart"] = sum(v.verdict in NOT_REPRODUCED for _, v in verdicts)
     lines = [
         "The verdicts are decided by code (`heli3dof.report.judges.judge_*`) from the numbers "
         "in the *measured* column, against the thresholds listed below the table. Nothing was "
@@ -162,7 +165,7 @@ def render(ctx: ReportContext) -> str:
                        experiment_verdicts(ctx)),
         "",
         f"Of {len(verdicts)} claims: {counts[HOLDS]} hold, {counts[CAVEAT]} hold with a caveat, "
-        f"{counts[FAILS]} do not hold.",
+        f"{counts[FAILS]} do not hold, {counts['apart']} are numbers not reproduced.",
         "",
         "Thresholds:",
         "",
