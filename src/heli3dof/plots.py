@@ -188,6 +188,11 @@ def estimates_figure(result: SimResult, *, title: str | None = None) -> Figure:
     """Fig. 5: (a) P̂_ε (both components), (b) P̂_θ, (c) P̂_ψ, with their true values (Eq. 10,
     ``info.true_params``) dashed."""
     true = dict(zip(REGRESSOR_NAMES, result.info.true_params, strict=True))
+    if not any(key in result.signals for key in REGRESSOR_NAMES):
+        fig = _figure(8.0, 2.0)
+        fig.text(0.5, 0.5, f"controller {result.info.controller_name!r} records no parameter "
+                 f"estimates ({', '.join(REGRESSOR_NAMES)})", ha="center", va="center")  # fmt: skip
+        return fig
     fig = _figure(11.0, 7.0)
     grid = fig.add_gridspec(2, 2)
     panels = (
