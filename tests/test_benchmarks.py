@@ -33,3 +33,10 @@ def test_bench_gym_runs():
     rates = d["steps_per_s"]
     assert set(rates) >= {"vector", "sync", "single"} and min(rates.values()) > 0
     assert d["ratio_vector_sync"] == rates["vector"] / rates["sync"]
+
+
+@pytest.mark.slow
+def test_bench_animation_runs():
+    d = run_json("bench_animation.py", "--duration", "1", "--peer-duration", "0.5")
+    assert d["ours"]["frames"] == 11 and d["matplotlib"]["frames"] == 6
+    assert d["ratio_cpu_per_frame"] > 0 and d["ours"]["bytes"] > 1000

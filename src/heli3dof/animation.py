@@ -16,17 +16,16 @@ import json
 import math
 import os
 import shutil
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from matplotlib.animation import FuncAnimation, PillowWriter
+from matplotlib.animation import FuncAnimation
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from .errors import ConfigError, Heli3dofError
-from .io import _umask, atomic_write
+from .io import atomic_write
 from .model.params import HeliParams
 
 FORMATS = (".gif", ".mp4", ".html")
@@ -66,6 +65,9 @@ class Track:
         """A run's CSV (``heli3dof run --out``); the JSON summary of the same name, if
         present, gives the plant, the title and t_fail."""
         path = Path(path)
+        if not path.is_file():  # a FIFO or a device would block or never end
+            what = "does not exist" if not path.exists() else "is not a regular file"
+            raise ConfigError(f"{path}: {what}; give a run CSV (heli3dof run --out)")
         try:
             with path.open(encoding="utf-8") as fh:
                 header = fh.readline().strip().split(",")
@@ -78,6 +80,15 @@ class Track:
         missing = [c for c in need if c not in col]
         if missing or data.shape[0] < 2:
             raise ConfigError(f"{path}: not a heli3dof run CSV (missing {missing or 'rows'})")
+        t = data[:, col["t"]]
+        if not (np.all(np.isfinite(t)) and t[0] >= 0 and np.all(np.diff(t) > 0)):
+            raise ConfigError(f"{path}: column t must be finite, >= 0 and increasing (a run's "
+                              "sample times)")  # fmt: skip
+        shown = [c for c in need[1:] if not np.all(np.isfinite(data[:, col[c]]))]
+        if shown:
+            row = int(np.argmax(~np.isfinite(data[:, col[shown[0]]]))) + 2
+            raise ConfigError(f"{path}: non-finite values in column {shown[0]} (line {row})"
+                              + (f" and {len(shown) - 1} more" if len(shown) > 1 else ""))
         plant, title, t_fail = HeliParams(), path.stem, None
         summary = path.with_suffix(".json")
         if summary.is_file():
@@ -126,15 +137,48 @@ def _segment(line, a, b) -> None:
     line.set_data_3d([a[0], b[0]], [a[1], b[1]], [a[2], b[2]])
 
 
-def build(track: Track, *, fps: float = 20.0, speed: float = 1.0, dpi: int = 80,
-          force_scale: float | None = None) -> tuple[Figure, FuncAnimation]:  # fmt: skip
-    """The figure and its ``FuncAnimation`` (one frame per ``frame_times``); thrust arrows
-    are ``force_scale`` [m/N] long (default: the hover thrust per rotor a fifth of the
-    view), capped at 0.6 of the arm's reach."""
+#: Frames one animation may have (a 20 s run at the default 10 fps has 201): more is refused,
+#: naming --fps and --speed, before anything is drawn.
+MAX_FRAMES = 5000
+#: Resolution bounds [dots per inch] of the 10 × 5 inch figure, and the pixels all frames
+#: together may hold in memory (a GIF keeps every frame until it is written).
+DPI_RANGE = (10, 400)
+MAX_PIXELS = 2.0e9
+#: Size/quality presets: frames per second of video and resolution [dpi]. ``--quality``
+#: picks one; ``--fps`` and ``--dpi`` override its parts.
+QUALITY = {"draft": (8.0, 60), "normal": (10.0, 80), "high": (25.0, 110)}
+FIG_SIZE = (10.0, 5.0)
+
+
+def check_options(duration: float, fps: float, speed: float, dpi) -> int:
+    """The number of frames of an animation of ``duration`` [s], after checking ``fps``,
+    ``speed`` and ``dpi`` (ConfigError naming the option and what is valid)."""
     fps, speed = float(fps), float(speed)
-    if not (fps > 0 and speed > 0 and math.isfinite(fps) and math.isfinite(speed)):
-        raise ConfigError(f"fps and speed must be > 0, got {fps}, {speed}")
-    fig = Figure(figsize=(10.0, 5.0), dpi=dpi, layout="constrained")
+    for name, value in (("fps", fps), ("speed", speed)):
+        if not (math.isfinite(value) and value > 0):
+            raise ConfigError(f"--{name} must be a finite number > 0, got {value:g}")
+    if isinstance(dpi, bool) or not isinstance(dpi, int | np.integer) or not (
+            DPI_RANGE[0] <= dpi <= DPI_RANGE[1]):  # fmt: skip
+        raise ConfigError(f"--dpi must be an integer in {DPI_RANGE[0]}..{DPI_RANGE[1]}, "
+                          f"got {dpi!r}")  # fmt: skip
+    frames = duration * fps / speed + 1.0
+    if not frames <= MAX_FRAMES:
+        raise ConfigError(
+            f"--fps {fps:g} with --speed {speed:g} gives {frames:.3g} frames for a "
+            f"{duration:g} s run; at most {MAX_FRAMES} (lower --fps or raise --speed)"
+        )
+    pixels = int(frames) * (FIG_SIZE[0] * dpi) * (FIG_SIZE[1] * dpi)
+    if pixels > MAX_PIXELS:
+        raise ConfigError(
+            f"--dpi {dpi} with {int(frames)} frames needs {pixels / 1e9:.3g} G pixels; at most "
+            f"{MAX_PIXELS / 1e9:g} G (lower --dpi or --fps, or raise --speed)"
+        )
+    return int(frames)
+
+
+def _scene(track: Track, fps: float, speed: float, dpi: int, force_scale: float | None):
+    """(figure, update(k) -> the artists it changed, frame times [s])."""
+    fig = Figure(figsize=FIG_SIZE, dpi=dpi, layout="constrained")
     FigureCanvasAgg(fig)
     grid = fig.add_gridspec(2, 2, width_ratios=(1.25, 1.0))
     ax3 = fig.add_subplot(grid[:, 0], projection="3d")
@@ -187,6 +231,7 @@ def build(track: Track, *, fps: float = 20.0, speed: float = 1.0, dpi: int = 80,
     lost = "" if track.t_fail is None else f"  (lost control at {track.t_fail:.2f} s)"
     fig.suptitle(track.title + lost, fontsize=10)
     times = frame_times(float(track.t[-1] - track.t[0]), fps, speed) + track.t[0]
+    changing = [*ghost.values(), *heli.values(), *cursors, stamp]
 
     def pose(lines, eps, psi, theta, forces=None):
         g = geometry(p, eps, psi, theta)
@@ -207,19 +252,183 @@ def build(track: Track, *, fps: float = 20.0, speed: float = 1.0, dpi: int = 80,
         for c in cursors:
             c.set_xdata([track.t[i], track.t[i]])
         stamp.set_text(f"t = {track.t[i]:5.2f} s")
-        return []
+        return changing
 
+    return fig, update, times
+
+
+def build(track: Track, *, fps: float = 10.0, speed: float = 1.0, dpi: int = 80,
+          force_scale: float | None = None) -> tuple[Figure, FuncAnimation]:  # fmt: skip
+    """The figure and its ``FuncAnimation`` (one frame per ``frame_times``, for a notebook);
+    thrust arrows are ``force_scale`` [m/N] long (default: the hover thrust per rotor a
+    fifth of the view), capped at 0.6 of the arm's reach."""
+    check_options(float(track.t[-1] - track.t[0]), fps, speed, dpi)
+    fig, update, times = _scene(track, float(fps), float(speed), dpi, force_scale)
     anim = FuncAnimation(fig, update, frames=len(times), interval=1000.0 / fps, blit=False,
                          repeat=False)  # fmt: skip
     return fig, anim
 
 
-def animate(source, out=None, *, fps: float = 20.0, speed: float = 1.0, dpi: int = 80,
-            force_scale: float | None = None):  # fmt: skip
+def frames(track: Track, *, fps: float = 10.0, speed: float = 1.0, dpi: int = 80,
+           force_scale: float | None = None):  # fmt: skip
+    """The frames as RGB arrays (height, width, 3), drawn by blitting: the still parts (axes,
+    curves, labels) are drawn once, each frame redraws only the helicopter, its ghost, the
+    cursors and the time stamp (≈ 20× faster than a full redraw)."""
+    check_options(float(track.t[-1] - track.t[0]), fps, speed, dpi)
+    fig, update, times = _scene(track, float(fps), float(speed), dpi, force_scale)
+    changing = update(0)
+    for artist in changing:
+        artist.set_animated(True)
+    canvas = fig.canvas
+    canvas.draw()
+    background = canvas.copy_from_bbox(fig.bbox)
+    for k in range(len(times)):
+        canvas.restore_region(background)
+        for artist in update(k):
+            fig.draw_artist(artist)
+        yield np.asarray(canvas.buffer_rgba())[..., :3].copy()
+
+
+class _Progress:
+    """"heli3dof: animating N frames  42 %" on ``stream``, rewritten in place (nothing when
+    ``stream`` is None)."""
+
+    def __init__(self, stream, total: int, what: str):
+        self.stream, self.total, self.what, self.shown = stream, total, what, -1
+
+    def __call__(self, done: int) -> None:
+        percent = 100 * done // max(1, self.total)
+        if self.stream is None or percent == self.shown:
+            return
+        self.shown = percent
+        end = "\n" if done >= self.total else ""
+        print(f"\rheli3dof: {self.what} {self.total} frames {percent:3d} %", end=end,
+              file=self.stream, flush=True)  # fmt: skip
+
+
+def _gif(images, path: Path, fps: float, progress) -> None:
+    from PIL import Image
+
+    images = iter(images)
+    first_rgb = next(images)
+    # One palette for every frame (from the first, which shows every colour of the scene):
+    # frames then differ only where the picture moved, and the GIF stores only that.
+    palette = Image.fromarray(first_rgb).quantize(
+        colors=128, method=Image.Quantize.FASTOCTREE, dither=Image.Dither.NONE
+    )
+
+    def paletted():
+        for k, rgb in enumerate(images, 1):
+            progress(k)
+            yield Image.fromarray(rgb).quantize(palette=palette, dither=Image.Dither.NONE)
+
+    it = paletted()
+    first = Image.fromarray(first_rgb).quantize(palette=palette, dither=Image.Dither.NONE)
+    with atomic_write(path, binary=True) as fh:
+        first.save(fh, format="GIF", save_all=True, append_images=it, loop=0,
+                   duration=max(20, round(1000.0 / fps)), optimize=False)  # fmt: skip
+
+
+def _mp4(images, path: Path, fps: float, progress) -> None:
+    import subprocess
+
+    with atomic_write(path, binary=True) as fh:
+        proc = None
+        try:
+            for k, rgb in enumerate(images):
+                progress(k)
+                if proc is None:
+                    h, w = rgb.shape[:2]
+                    proc = subprocess.Popen(
+                        ["ffmpeg", "-loglevel", "error", "-y", "-f", "rawvideo", "-pix_fmt",
+                         "rgb24", "-s", f"{w}x{h}", "-r", f"{fps:g}", "-i", "-", "-vf",
+                         "pad=ceil(iw/2)*2:ceil(ih/2)*2", "-pix_fmt", "yuv420p", "-f", "mp4",
+                         "-movflags", "frag_keyframe+empty_moov", "pipe:1"],
+                        stdin=subprocess.PIPE, stdout=fh, stderr=subprocess.PIPE,
+                    )  # fmt: skip
+                proc.stdin.write(np.ascontiguousarray(rgb).tobytes())
+            proc.stdin.close()
+            if proc.wait() != 0:
+                raise Heli3dofError(f"ffmpeg failed: {proc.stderr.read().decode()[-300:]}")
+        finally:
+            if proc is not None and proc.poll() is None:
+                proc.kill()
+                proc.wait()
+
+
+_PLAYER = """<!DOCTYPE html>
+<html><head><meta charset="utf-8"><title>{title}</title></head>
+<body style="font-family:sans-serif">
+<img id="frame" alt="{title}" style="max-width:100%">
+<div><button id="play">pause</button>
+<input id="seek" type="range" min="0" max="{last}" value="0" style="width:60%">
+<span id="count"></span></div>
+<script>
+const frames = [{frames}];
+const img = document.getElementById("frame"), seek = document.getElementById("seek");
+const count = document.getElementById("count"), play = document.getElementById("play");
+let k = 0, timer = null;
+function show(i) {{ k = i; img.src = "data:image/jpeg;base64," + frames[i]; seek.value = i;
+  count.textContent = (i + 1) + " / " + frames.length; }}
+function tick() {{ show((k + 1) % frames.length); }}
+function start() {{ timer = setInterval(tick, {interval}); play.textContent = "pause"; }}
+function stop() {{ clearInterval(timer); timer = null; play.textContent = "play"; }}
+play.onclick = () => (timer ? stop() : start());
+seek.oninput = () => {{ stop(); show(Number(seek.value)); }};
+show(0); start();
+</script></body></html>
+"""
+
+
+def _html(images, path: Path, fps: float, progress, title: str) -> None:
+    """A self-contained page: every frame embedded (JPEG), a play/pause button and a slider.
+    Unlike matplotlib's ``to_jshtml`` it never drops frames past an embedding limit; the
+    frame count is capped by MAX_FRAMES instead."""
+    import base64
+    import html
+    import io
+
+    from PIL import Image
+
+    encoded = []
+    for k, rgb in enumerate(images):
+        progress(k)
+        buf = io.BytesIO()
+        Image.fromarray(rgb).save(buf, format="JPEG", quality=85)
+        encoded.append('"' + base64.b64encode(buf.getvalue()).decode("ascii") + '"')
+    page = _PLAYER.format(title=html.escape(title), last=len(encoded) - 1,
+                          frames=",\n".join(encoded), interval=round(1000.0 / fps))  # fmt: skip
+    with atomic_write(path) as fh:
+        fh.write(page)
+
+
+def animate(source, out=None, *, fps: float | None = None, speed: float = 1.0,
+            dpi: int | None = None, quality: str = "normal", force_scale: float | None = None,
+            progress=None):  # fmt: skip
     """Animate a run (a ``SimResult``, a ``Track`` or a run CSV's path) into ``out``
     (``.gif``: Pillow; ``.mp4``: ffmpeg; ``.html``: a self-contained page), ``fps`` frames
-    per second of video showing ``speed`` seconds of run per second. Returns the path
-    written, or the ``FuncAnimation`` when ``out`` is None (e.g. for a notebook)."""
+    per second of video showing ``speed`` seconds of run per second, at ``dpi`` (the
+    figure is 10 × 5 inches). ``quality`` sets the size against the smoothness: "draft"
+    (8 fps, 60 dpi), "normal" (10 fps, 80 dpi), "high" (25 fps, 110 dpi); ``fps`` and ``dpi``
+    override its parts. ``progress``: a stream (stderr) for a progress line. Returns the
+    path written, or the ``FuncAnimation`` when ``out`` is None (e.g. for a notebook).
+
+    Frames are drawn by blitting (``frames``): the 20 s run of the README's tour at the
+    default settings takes ≈ 10–15 s on 2 cores (``benchmarks/bench_animation.py``)."""
+    from .validate import choice
+
+    choice(quality, "animation quality", list(QUALITY))
+    fps = QUALITY[quality][0] if fps is None else fps
+    dpi = QUALITY[quality][1] if dpi is None else dpi
+    if out is not None:  # refuse a file we cannot write before reading or drawing anything
+        out = Path(out)
+        if out.is_dir():
+            raise ConfigError(f"--out {str(out)!r} is a folder; give a file name ending in "
+                              f"one of {FORMATS}")  # fmt: skip
+        if out.suffix.lower() not in FORMATS:
+            raise ConfigError(f"animation file {str(out)!r}: the suffix must be one of {FORMATS}")
+        if out.suffix.lower() == ".mp4" and shutil.which("ffmpeg") is None:
+            raise Heli3dofError("writing .mp4 needs ffmpeg on PATH; write a .gif or .html")
     if isinstance(source, Track):
         track = source
     elif isinstance(source, str | os.PathLike):
@@ -228,31 +437,18 @@ def animate(source, out=None, *, fps: float = 20.0, speed: float = 1.0, dpi: int
         track = Track.from_result(source)
     if track.t.size < 2:
         raise ConfigError("a run of fewer than two samples cannot be animated")
-    if out is not None:  # refuse a file we cannot write before drawing anything
-        out = Path(out)
-        if out.suffix.lower() not in FORMATS:
-            raise ConfigError(f"animation file {str(out)!r}: the suffix must be one of {FORMATS}")
-        if out.suffix.lower() == ".mp4":
-            from matplotlib.animation import FFMpegWriter
-
-            if shutil.which("ffmpeg") is None or not FFMpegWriter.isAvailable():
-                raise Heli3dofError("writing .mp4 needs ffmpeg on PATH; write a .gif or .html")
-    fig, anim = build(track, fps=fps, speed=speed, dpi=dpi, force_scale=force_scale)
     if out is None:
-        return anim
-    if out.suffix.lower() == ".html":
-        with atomic_write(out) as fh:
-            fh.write(anim.to_jshtml(fps=fps))
-        return out
-    writer = FFMpegWriter(fps=fps) if out.suffix.lower() == ".mp4" else PillowWriter(fps=fps)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=out.parent, prefix=f".{out.stem}.", suffix=out.suffix)
-    os.close(fd)
-    try:
-        anim.save(tmp, writer=writer, dpi=dpi)
-        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600; give the usual mode
-        os.replace(tmp, out)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+        return build(track, fps=fps, speed=speed, dpi=dpi, force_scale=force_scale)[1]
+    n = check_options(float(track.t[-1] - track.t[0]), fps, speed, dpi)
+    bar = _Progress(progress, n, f"animating {out.name}:")
+    images = frames(track, fps=fps, speed=speed, dpi=dpi, force_scale=force_scale)
+    kind = out.suffix.lower()
+    bar(0)
+    if kind == ".gif":
+        _gif(images, out, fps, bar)
+    elif kind == ".mp4":
+        _mp4(images, out, fps, bar)
+    else:
+        _html(images, out, fps, bar, track.title)
+    bar(n)
     return out

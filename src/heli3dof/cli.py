@@ -160,7 +160,8 @@ def _animate(args) -> int:
         source = args.scenario
     else:
         source = _scenario(args).run()
-    path = animate(source, args.out, fps=args.fps, speed=args.speed, dpi=args.dpi)
+    path = animate(source, args.out, fps=args.fps, speed=args.speed, dpi=args.dpi,
+                   quality=args.quality, progress=sys.stderr)  # fmt: skip
     print(f"wrote {path}")
     return 0
 
@@ -302,9 +303,14 @@ def parser() -> argparse.ArgumentParser:
     ani.add_argument("scenario", metavar="PRESET|FILE.toml|RUN.csv")
     ani.add_argument("--out", required=True, metavar="FILE", help=".gif, .mp4 (ffmpeg) or .html")
     ani.add_argument("--controller", metavar="NAME", help="a registry name or module:Class")
-    ani.add_argument("--fps", type=float, default=20.0, help="frames per second (20)")
+    ani.add_argument(
+        "--quality", choices=("draft", "normal", "high"), default="normal",
+        help="size against smoothness: draft (8 fps, 60 dpi), normal (10 fps, 80 dpi; the 20 "
+             "s tour GIF ≈ 1.5 MB), high (25 fps, 110 dpi); --fps and --dpi override it",
+    )  # fmt: skip
+    ani.add_argument("--fps", type=float, help="frames per second (from --quality)")
     ani.add_argument("--speed", type=float, default=1.0, help="seconds of run per second (1)")
-    ani.add_argument("--dpi", type=int, default=80, help="resolution (80)")
+    ani.add_argument("--dpi", type=int, help="resolution, 10..400 (from --quality)")
     ani.set_defaults(func=_animate)
     rep = sub.add_parser("reproduce", help="run every experiment of Sec. 4 and write the report")
     rep.add_argument("--out", metavar="DIR", default="results", help="output folder (results/)")
