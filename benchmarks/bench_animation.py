@@ -49,7 +49,8 @@ def main(argv=None) -> dict:
     from heli3dof.scenario import preset
 
     fps, dpi = QUALITY["normal"]
-    base = dataclasses.replace(preset("disturbances"), controller=make_controller("adaptive-robust"))
+    robust = make_controller("adaptive-robust")
+    base = dataclasses.replace(preset("disturbances"), controller=robust)
     out: dict = {"load_before": os.getloadavg()[0], "fps": fps, "dpi": dpi}
     with tempfile.TemporaryDirectory() as tmp:
         result = dataclasses.replace(base, duration=args.duration).run()
@@ -74,10 +75,14 @@ def main(argv=None) -> dict:
     else:
         o, p = out["ours"], out["matplotlib"]
         print(f"load average {out['load_before']:.1f} -> {out['load_after']:.1f} (2 cores)")
-        print(f"ours:       {o['frames']} frames ({args.duration:g} s run) in {o['wall_s']:.1f} s "
-              f"wall, {o['cpu_s']:.1f} s CPU, {o['bytes'] / 1e6:.2f} MB")
-        print(f"matplotlib: {p['frames']} frames in {p['wall_s']:.1f} s wall, {p['cpu_s']:.1f} s "
-              f"CPU ({p['tour_cpu_s_estimate']:.0f} s CPU for the {o['frames']} frames)")
+        print(
+            f"ours:       {o['frames']} frames ({args.duration:g} s run) in {o['wall_s']:.1f} s "
+            f"wall, {o['cpu_s']:.1f} s CPU, {o['bytes'] / 1e6:.2f} MB"
+        )
+        print(
+            f"matplotlib: {p['frames']} frames in {p['wall_s']:.1f} s wall, {p['cpu_s']:.1f} s "
+            f"CPU ({p['tour_cpu_s_estimate']:.0f} s CPU for the {o['frames']} frames)"
+        )
         print(f"CPU per frame: matplotlib / ours = {out['ratio_cpu_per_frame']:.1f}")
     return out
 

@@ -87,8 +87,10 @@ class Track:
         shown = [c for c in need[1:] if not np.all(np.isfinite(data[:, col[c]]))]
         if shown:
             row = int(np.argmax(~np.isfinite(data[:, col[shown[0]]]))) + 2
-            raise ConfigError(f"{path}: non-finite values in column {shown[0]} (line {row})"
-                              + (f" and {len(shown) - 1} more" if len(shown) > 1 else ""))
+            raise ConfigError(
+                f"{path}: non-finite values in column {shown[0]} (line {row})"
+                + (f" and {len(shown) - 1} more" if len(shown) > 1 else "")
+            )
         plant, title, t_fail = HeliParams(), path.stem, None
         summary = path.with_suffix(".json")
         if summary.is_file():
@@ -290,7 +292,7 @@ def frames(track: Track, *, fps: float = 10.0, speed: float = 1.0, dpi: int = 80
 
 
 class _Progress:
-    """"heli3dof: animating N frames  42 %" on ``stream``, rewritten in place (nothing when
+    """ "heli3dof: animating N frames  42 %" on ``stream``, rewritten in place (nothing when
     ``stream`` is None)."""
 
     def __init__(self, stream, total: int, what: str):
