@@ -28,6 +28,9 @@ DT = 0.01
 PAPER = PLANT_PRESETS["paper"]
 LAB = {"realistic": "adaptive-lab", "quanser-nominal": "adaptive-lab-quanser"}
 LQR_SIGMA = {"realistic": 0.049, "quanser-nominal": 0.198}
+#: lqr's control variation Σ|Δv1| + |Δv2| + |Δu2| [N] on the lab presets (heli3dof compare
+#: realistic quanser-nominal --controllers lqr): the lab controller stays within 2 × of it.
+LQR_VARIATION = {"realistic": 1133.0, "quanser-nominal": 491.1}
 
 
 def sig(name):
@@ -288,6 +291,26 @@ def test_lab_preset_targets(lab_runs, preset):
     assert m["sigma_e"] <= 2.0 * mt["sigma_e"]
     assert m["sigma_e"] <= LQR_SIGMA[preset]
     assert m["actuator_saturation"] <= 0.10
+    # smooth enough for real motors (issue 26): the tracking-first tuning swung u2 by ±4 N
+    assert m["control_variation"] <= 2.0 * LQR_VARIATION[preset]
+
+
+def test_lqr_variation_is_the_measured_one(lab_runs):
+    for preset in LAB:
+        run = dataclasses.replace(PRESETS[preset], controller=make_controller("lqr"))
+        m = run.run().metrics(run.events())
+        assert m["control_variation"] == pytest.approx(LQR_VARIATION[preset], rel=1e-3)
+
+
+def test_tracking_tuning_is_one_option_away_and_chatters():
+    from heli3dof.controllers.adaptive_lab import TRACKING_TUNING
+
+    preset = "quanser-nominal"
+    run = dataclasses.replace(
+        PRESETS[preset], controller=make_controller(LAB[preset], **TRACKING_TUNING)
+    )
+    m = run.run().metrics(run.events())
+    assert m["control_variation"] > 2.0 * LQR_VARIATION[preset]  # what the default avoids
 
 
 def test_lyapunov_bounded_on_the_nominal_lab_run(lab_runs):
@@ -342,8 +365,9 @@ GAINS += [(k, None) for k in ("theta_star_rate", "filter_bandwidth", "pitch_hori
 @pytest.mark.slow
 @pytest.mark.parametrize("key, index", GAINS)
 def test_ten_percent_on_each_gain_keeps_control_and_the_lqr_bound(key, index):
-    # Measured (tools/gain_margin_adaptive_lab.py): worst σ_e 0.0306 (realistic) and 0.137
-    # (quanser-nominal) over every ±10 % change, against lqr's 0.049 and 0.198.
+    # Measured (tools/gain_margin_adaptive_lab.py): worst σ_e 0.0414 (realistic) and 0.137
+    # (quanser-nominal) over every ±10 % change, against lqr's 0.049 and 0.198; worst control
+    # variation 1.80 and 1.55 × lqr's.
     for preset, name in LAB.items():
         base = make_controller(name)
         value = getattr(base, key)
@@ -356,4 +380,6 @@ def test_ten_percent_on_each_gain_keeps_control_and_the_lqr_bound(key, index):
             )
             result = run.run()
             assert result.success, (preset, key, index, factor, result.message)
-            assert result.metrics(run.events())["sigma_e"] <= LQR_SIGMA[preset], (preset, key)
+            m = result.metrics(run.events())
+            assert m["sigma_e"] <= LQR_SIGMA[preset], (preset, key)
+            assert m["control_variation"] <= 2.0 * LQR_VARIATION[preset], (preset, key)

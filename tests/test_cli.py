@@ -122,7 +122,7 @@ def test_compile_notice_on_a_cold_run_only(tmp_path):
     # and prints nothing (numba fires its compile event only for a compile).
     env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "cache")}
     cmd = [sys.executable, "-m", "heli3dof.cli", "run", "nominal", "--json"]
-    notice = "heli3dof: compiling simulation kernels, once (≈"
+    notice = "heli3dof: compiling the single-run kernel, once per install (≈"
     for cold in (True, False):
         proc = subprocess.run(cmd, capture_output=True, text=True, timeout=600, env=env)
         assert proc.returncode == 0, proc.stderr

@@ -3,7 +3,8 @@
     python tools/lab_targets.py [controller-name] [key=value ...]   (values in TOML syntax)
 
 A run keeps control by the engine's rule (``sim.engine.Limits``: bounds, tracking errors
-within π/2, at most 1 s on a joint stop).
+within π/2, at most 1 s on a joint stop). The targets: kept control, σ_e ≤ lqr's and ≤ 2 ×
+the ideal twin's, control variation Σ|Δv1| + |Δv2| + |Δu2| ≤ 2 × lqr's.
 """
 
 from __future__ import annotations
@@ -25,6 +26,7 @@ def evaluate(scenario, controller) -> dict:
     m = result.metrics(run.events())
     why = "" if result.success else result.message
     return {"kept": result.success, "why": why, "sigma_e": m["sigma_e"],
+            "control_variation": m["control_variation"],
             "actuator_saturation": m["actuator_saturation"],
             "saturation_fraction": m["saturation_fraction"],
             "sigma_e_eps": m["sigma_e_eps"], "sigma_e_psi": m["sigma_e_psi"],
@@ -49,12 +51,16 @@ def main(argv):
         changes[key] = tomllib.loads(f"v = {value}")["v"]
     for preset, default in LAB.items():
         row = lab_row(preset, make_controller(name or default, **changes))
+        lqr = evaluate(PRESETS[preset], make_controller("lqr"))
         print(
             f"{preset:16s} kept={row['kept']!s:5s} σ_e={row['sigma_e']:.4g} "
             f"(ε {row['sigma_e_eps']:.3g} ψ {row['sigma_e_psi']:.3g} θ {row['sigma_e_theta']:.3g}) "
             f"ideal={row['sigma_e_ideal']:.4g} ratio={row['ratio']:.2f} "
             f"motors={100 * row['actuator_saturation']:.1f}% "
             f"alloc={100 * row['saturation_fraction']:.1f}% "
+            f"variation={row['control_variation']:.0f} N "
+            f"({row['control_variation'] / lqr['control_variation']:.2f}× lqr's; lqr σ_e "
+            f"{lqr['sigma_e']:.4g}) "
             f"{row['why']}"
         )
 

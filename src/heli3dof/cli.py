@@ -336,11 +336,11 @@ def _warn(message, category, filename, lineno, file=None, line=None) -> None:
 
 
 def _compile_notice(args):
-    """The one line on stderr while numba compiles (``jit.compile_notice``); ``list``
-    simulates nothing and does not import numba."""
+    """The line on stderr when numba compiles a kernel (``compiling.compile_notice``);
+    ``list`` simulates nothing and does not import numba."""
     if args.command == "list":
         return contextlib.nullcontext()
-    from .jit import compile_notice
+    from .compiling import compile_notice
 
     return compile_notice(sys.stderr)
 

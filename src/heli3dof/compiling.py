@@ -5,7 +5,8 @@ the wait, and Ctrl-C held back while a compiled kernel runs.
 from the disk cache. The first time a heli3dof kernel (a top-level one: the single run, a
 batch, the gym's step) compiles, one line goes to stderr::
 
-    heli3dof: compiling the batch kernel for 'adaptive', once per install (≈ 41 s last time)
+    heli3dof: compiling the batch kernel, once per install (≈ 55 s on a 2-core machine); later
+    runs load it from the cache
 
 The estimate is the time that kernel's compile took the last time on this machine (stored in
 ``compile-times.json`` in the kernel cache's base folder), else the figure measured on the
@@ -32,11 +33,12 @@ import time
 
 from numba.core import event
 
-#: Cold compile times [s] of the top-level kernels on the 2-core reference machine, used until
-#: this machine has timed its own. Measured with an empty cache (``HELI3DOF_CACHE_DIR=$(mktemp
-#: -d)``): ``heli3dof run nominal`` (loop), ``heli3dof sweep examples/sweep-grid.toml``
-#: (batch), ``python benchmarks/bench_gym.py`` (gym).
-REFERENCE_SECONDS = {"loop": 15.0, "batch": 40.0, "gym": 45.0}
+#: Cold compile waits [s] of the top-level kernels on a 2-core machine, used until this
+#: machine has timed that kernel itself (a lower figure timed here for another kernel of the
+#: family does not lower them). Measured with an empty cache (``HELI3DOF_CACHE_DIR=$(mktemp
+#: -d)``) in issue 26: ``heli3dof run nominal`` (loop, 15–20 s), the first sweep after an
+#: install (batch, ≈ 55 s), the first ``gymnasium.make("heli3dof/Tracking-v0")`` (gym, 43 s).
+REFERENCE_SECONDS = {"loop": 20.0, "batch": 55.0, "gym": 45.0}
 _WHAT = {"loop": "single-run kernel", "batch": "batch kernel", "gym": "gym kernel"}
 _TIMES = "compile-times.json"
 
@@ -118,13 +120,14 @@ def _store(key: str, seconds: float) -> None:
 
 def estimate(family: str, key: str = "") -> tuple[float, str]:
     """(seconds, where the figure comes from) for a compile of ``family``: this kernel's last
-    time here, else the slowest kernel of the family timed here, else the reference machine."""
+    time here, else the slowest of the family's kernels timed here and the reference
+    machine's figure."""
     times = measured_times()
     if key in times:
-        return times[key], "last time"
-    mine = [v for k, v in times.items() if k.startswith(f"{family}:")]
-    if mine:
-        return max(mine), "measured here"
+        return times[key], "last time here"
+    mine = max((v for k, v in times.items() if k.startswith(f"{family}:")), default=0.0)
+    if mine > REFERENCE_SECONDS[family]:
+        return mine, "measured here"
     return REFERENCE_SECONDS[family], "on a 2-core machine"
 
 

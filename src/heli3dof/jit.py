@@ -23,13 +23,12 @@ import hashlib
 import os
 import re
 import shutil
-import sys
 import tempfile
 from pathlib import Path
 
 import numba
 from numba import njit, prange
-from numba.core import caching, event
+from numba.core import caching
 
 _ROOT = Path(__file__).resolve().parent
 _PRUNED = False
@@ -175,44 +174,14 @@ def specialised(*constants):
     return rename
 
 
-#: What the first compile of a command costs, roughly [s] (a cold ``heli3dof run nominal`` on
-#: the 2-core reference machine; a batch or a study compiles more kernels).
-COMPILE_SECONDS = 15  # measured 11–17 s (load ≈ 2 on 2 cores)
-
-
-class _CompileNotice(event.Listener):
-    """Prints one line the first time numba compiles one of heli3dof's functions. numba fires
-    ``numba:compile`` only for a true compile, never for a load from the disk cache."""
-
-    def __init__(self, stream, seconds: float):
-        self.stream, self.seconds, self.done = stream, seconds, False
-
-    def on_start(self, ev) -> None:
-        if self.done:
-            return
-        func = getattr(ev.data.get("dispatcher"), "py_func", None)
-        if getattr(func, "__module__", "").startswith("heli3dof."):
-            self.done = True
-            print(f"heli3dof: compiling simulation kernels, once (≈ {self.seconds:.0f} s)",
-                  file=self.stream, flush=True)  # fmt: skip
-
-    def on_end(self, ev) -> None:
-        pass
-
-
-@contextlib.contextmanager
-def compile_notice(stream=None, seconds: float = COMPILE_SECONDS):
-    """Inside the block, print "heli3dof: compiling simulation kernels, once (≈ N s)" on
-    ``stream`` (stderr) when numba first compiles a heli3dof kernel; nothing when every kernel
-    comes from the disk cache."""
-    with event.install_listener("numba:compile", _CompileNotice(stream or sys.stderr, seconds)):
-        yield
-
+# The compile notice and the Ctrl-C guard of compiled calls (``heli3dof.compiling``) listen to
+# every numba compile from here on. A plain ``import``: the kernel cache is keyed by the
+# ``from`` imports of compiled modules, and that module holds no kernel constant.
+import heli3dof.compiling  # noqa: E402, F401
 
 __all__ = [
     "cache_folder",
     "cache_key",
-    "compile_notice",
     "compiled_modules",
     "njit",
     "prange",

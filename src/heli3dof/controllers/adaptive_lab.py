@@ -50,6 +50,20 @@ examples/sweep-lab.toml 498 of 500 draws keep control against 488 without the sh
 presets' σ_e unchanged),
 estimator PSDs 1e-3 (acceleration), 1e-2 (d), d_max = (5, 5, 20) rad/s².
 
+Motor-friendly tuning (issue 26; the defaults since): with the search's values the pitch
+loop chattered, u2 swinging ≈ ±4 N through most of a quanser-nominal run (control variation
+Σ|Δv1| + |Δv2| + |Δu2| 2 261 N against lqr's 491; 8 855 N against 1 133 on realistic), what
+wears motors and excites a real rig's structure. The estimator's acceleration PSD lowered to
+1e-5 (a smoother x̂, the Kalman gain on the encoders' quantisation noise smaller) and the θ*
+command filter to ω_f = 50 rad/s give, on realistic | quanser-nominal: control variation
+1 892 | 696 N (1.67 | 1.42 × lqr's), σ_e 0.0375 | 0.1217 (lqr 0.0489 | 0.198; the ideal twins
+0.0471 | 0.141), 497 of the 500 draws of examples/sweep-lab.toml kept (498 before), ±10 % on
+every gain still within σ_e ≤ lqr's and control variation ≤ 2 × lqr's (worst 1.80 ×). The
+tracking-first values (``TRACKING_TUNING``: accel_psd 1e-3, ω_f = 80 rad/s; σ_e 0.0279 |
+0.1135) stay one option away: ``--set controller.accel_psd=[1e-3,1e-3,1e-3] --set
+controller.filter_bandwidth=80``. Measured with ``python tools/lab_targets.py``; the ablation
+figures below are of the tracking-first values.
+
 Priors (what a user sets; the controller never reads the simulated plant): ``model`` =
 "paper" (Table 1, ±10 N per motor) or "quanser" (Quanser values, K_f · 24 V = ±2.85 N per
 motor; registry name ``adaptive-lab-quanser``), ``motor_limits`` to override, rotor lag
@@ -290,6 +304,12 @@ def adaptive_lab_step(params, state, y, r, signals):
 #: the amplifier allows (Quanser: K_f · 24 V = 2.85 N; Table 1 has no motor, ±10 N keeps
 #: |u1| ≤ 20 N as in the paper), the sensor priors.
 MODEL_LIMITS = {"paper": (-10.0, 10.0), "quanser": (-2.85, 2.85)}
+#: The motor-friendly tuning (issue 26, the defaults): a smoother state estimate (the
+#: estimator's acceleration PSD) and a slower θ* command filter [rad/s]. The search's
+#: tracking-first values, ``TRACKING_TUNING``, are one ``--set`` away (module docstring).
+SMOOTH_ACCEL_PSD = (1e-5, 1e-5, 1e-5)
+SMOOTH_FILTER_BANDWIDTH = 50.0
+TRACKING_TUNING = {"accel_psd": (1e-3, 1e-3, 1e-3), "filter_bandwidth": 80.0}
 
 
 @dataclass(frozen=True)
@@ -303,7 +323,7 @@ class AdaptiveLabController(AutopilotController):
     gyroscopic_prior: bool = True
     counts_prior: tuple[int, int, int] = (4096, 8192, 4096)
     noise_prior: tuple[float, float, float] = (5e-4, 5e-4, 5e-4)
-    accel_psd: tuple[float, float, float] = (1e-3, 1e-3, 1e-3)
+    accel_psd: tuple[float, float, float] = SMOOTH_ACCEL_PSD
     dist_psd: tuple[float, float, float] = (1e-2, 1e-2, 1e-2)
     dist_max: tuple[float, float, float] = (5.0, 5.0, 20.0)
     use_estimate: bool = True
@@ -327,7 +347,7 @@ class AdaptiveLabController(AutopilotController):
     min_tilt: float = 0.1
     saturation: str = "none"
     theta_derivative: str = "filter"
-    filter_bandwidth: float = 80.0
+    filter_bandwidth: float = SMOOTH_FILTER_BANDWIDTH
     pitch_limit: float = 0.45
     theta_star_rate: float = 1.2
     pitch_rate_bound: float = math.inf

@@ -111,6 +111,42 @@ def check_controller(obj, *, step: bool = False, dt: float = 0.01) -> None:
     u1, u2, _, values = check_step(obj, output, 0)
     if not (math.isfinite(u1) and math.isfinite(u2) and np.all(np.isfinite(values))):
         raise ConfigError(f"controller {obj.name!r} step() at hover returned non-finite values")
+    problem = _theta_star_problem(obj, dt)
+    if problem:
+        warnings.warn(f"controller {obj.name!r} {problem}", Heli3dofWarning, stacklevel=2)
+
+
+#: The probes of ``check_controller``'s θ* check: a pitched arm at rest, and a yaw error.
+PROBE_PITCH = 0.3  # [rad]
+
+
+def _theta_star_problem(obj, dt: float) -> str | None:
+    """Why the θ* that ``obj`` records looks inconsistent with the pitch (None if it does
+    not): σ_e and the loss rule read e_θ = θ − θ*, so a controller that commands no pitch must
+    record θ* = θ and say ``pitch_command = False``."""
+    k = tuple(obj.signal_names).index("theta_star")
+
+    def theta_star(y, ref):
+        try:
+            output = obj.step(0.0, np.asarray(y, float), np.asarray(ref, float), obj.init(dt))
+            return float(check_step(obj, output, 0)[3][k])
+        except Exception:  # the hover step passed; a probe is only advice
+            return math.nan
+
+    pitched = theta_star([0, 0, PROBE_PITCH, 0, 0, 0], np.zeros(6))
+    yawing = theta_star(np.zeros(6), [0, PROBE_PITCH, 0, 0, 0, 0])
+    if not getattr(obj, "pitch_command", True):
+        if math.isfinite(pitched) and abs(pitched - PROBE_PITCH) > 1e-9:
+            return (f"sets pitch_command = False but records θ* = {pitched:.3g} rad at θ = "
+                    f"{PROBE_PITCH} rad: a controller without a pitch command records θ* = θ "
+                    "(y[2]), so that e_θ = θ − θ* is 0")  # fmt: skip
+        return None
+    if pitched == 0.0 and yawing == 0.0:
+        return ("records θ* = 0 both at a pitched arm (θ = 0.3 rad) and with a yaw error of 0.3 "
+                "rad: σ_e and the loss rule read e_θ = θ − θ*, so its whole pitch would count as "
+                "tracking error. If it commands no pitch, record θ* = θ (y[2]) and set the "
+                "class attribute pitch_command = False (docs: Python API, the contract)")
+    return None
 
 
 def check_step(controller, output, k: int) -> tuple[float, float, Any, np.ndarray]:

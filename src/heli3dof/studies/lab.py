@@ -25,6 +25,9 @@ LAB_PRIOR = {"realistic": "adaptive-lab", "quanser-nominal": "adaptive-lab-quans
 #: fraction of the samples.
 IDEAL_FACTOR = 2.0
 MOTOR_CLIP = 0.10
+#: ... and control variation Σ|Δv1| + |Δv2| + |Δu2| at most this factor of lqr's (what wears
+#: a real rig's motors and excites its structure).
+VARIATION_FACTOR = 2.0
 #: One ingredient of adaptive-lab removed at a time (its options set to the "off" value).
 ABLATIONS = {
     "rates from the sensor stage, not the estimator": {"use_estimate": False},
@@ -56,7 +59,7 @@ class LabStudy:
 def targets(rows: list[dict]) -> dict[str, dict]:
     """Per lab preset, from the degradation rows: adaptive-lab (its prior) kept control on it
     and on its ideal twin, σ_e ≤ IDEAL_FACTOR × the twin's, σ_e ≤ lqr's, motors clipped in
-    ≤ MOTOR_CLIP of the samples."""
+    ≤ MOTOR_CLIP of the samples, control variation ≤ VARIATION_FACTOR × lqr's."""
     by = {(r["scenario"], r["controller"]): r for r in rows}
     out = {}
     for preset, name in LAB_PRIOR.items():
@@ -69,6 +72,8 @@ def targets(rows: list[dict]) -> dict[str, dict]:
             "ideal_ok": r["sigma_e"] <= IDEAL_FACTOR * r["sigma_e_ideal"],
             "lqr_ok": r["sigma_e"] <= lqr["sigma_e"],
             "motors_ok": r["actuator_saturation"] <= MOTOR_CLIP,
+            "variation": r["control_variation"], "variation_lqr": lqr["control_variation"],
+            "variation_ok": r["control_variation"] <= VARIATION_FACTOR * lqr["control_variation"],
         }  # fmt: skip
     return out
 

@@ -39,7 +39,8 @@ def _with(scenario: Scenario, controller: str) -> Scenario:
 
 #: The columns of the realism tables.
 COLUMNS = (
-    "success", "message", "sigma_e", "saturation_fraction", "actuator_saturation", "stop_time",
+    "success", "message", "t_fail", "sigma_e", "saturation_fraction", "actuator_saturation",
+    "stop_time", "control_variation",
 )  # fmt: skip
 
 

@@ -86,7 +86,7 @@ def render(ctx: ReportContext) -> str:
 
 def _lab(ctx: ReportContext, lab) -> list[str]:
     """The lab controller: targets, figure, ablation, the paper's experiments."""
-    from ...studies.lab import IDEAL_FACTOR, MOTOR_CLIP
+    from ...studies.lab import IDEAL_FACTOR, MOTOR_CLIP, VARIATION_FACTOR
 
     def verdict(ok: bool) -> str:
         return "holds" if ok else "**does not hold**"
@@ -115,6 +115,9 @@ def _lab(ctx: ReportContext, lab) -> list[str]:
             [preset, m["controller"], f"motors clipped in ≤ {pct(MOTOR_CLIP)} of the samples",
              f"{pct(m['motors'])} (its allocation limited the demand in "
              f"{pct(m['allocation'])})", verdict(m["motors_ok"])],
+            [preset, m["controller"], f"control variation ≤ {VARIATION_FACTOR:g} × lqr's",
+             f"{fmt(m['variation'])} N vs {fmt(m['variation_lqr'])} N",
+             verdict(m["variation_ok"])],
         ]  # fmt: skip
     lines += [markdown_table(["preset", "controller", "target", "measured", "verdict"], rows),
               "", f"![adaptive-lab-quanser on quanser-nominal]({LAB_FIGURE})", "",
