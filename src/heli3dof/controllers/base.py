@@ -142,10 +142,12 @@ def _theta_star_problem(obj, dt: float) -> str | None:
                     "(y[2]), so that e_θ = θ − θ* is 0")  # fmt: skip
         return None
     if pitched == 0.0 and yawing == 0.0:
-        return ("records θ* = 0 both at a pitched arm (θ = 0.3 rad) and with a yaw error of 0.3 "
-                "rad: σ_e and the loss rule read e_θ = θ − θ*, so its whole pitch would count as "
-                "tracking error. If it commands no pitch, record θ* = θ (y[2]) and set the "
-                "class attribute pitch_command = False (docs: Python API, the contract)")
+        return (
+            "records θ* = 0 both at a pitched arm (θ = 0.3 rad) and with a yaw error of 0.3 "
+            "rad: σ_e and the loss rule read e_θ = θ − θ*, so its whole pitch would count as "
+            "tracking error. If it commands no pitch, record θ* = θ (y[2]) and set the "
+            "class attribute pitch_command = False (docs: Python API, the contract)"
+        )
     return None
 
 
