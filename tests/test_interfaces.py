@@ -262,8 +262,9 @@ def test_json_summary_rebuilds_the_run(tmp_path, capsys):
         head = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "HEAD"],
                               capture_output=True, text=True).stdout.strip()  # fmt: skip
         assert summary["git"]["commit"] == head
-    elif not from_checkout:  # an installed copy (CI's `pip install .`) has no commit to name
-        assert summary["git"] is None
+    elif not from_checkout:  # an installed copy (CI's `pip install .`): the working folder's
+        git = summary["git"]  # checkout, when the run starts inside one
+        assert git is None or (git["source"] == "working folder" and len(git["commit"]) == 40)
     rebuilt = heli3dof.load_scenario(tmp_path / "disturbances-adaptive-robust.json")
     direct = heli3dof.build_scenario("disturbances", "adaptive-robust", duration=5.0)
     assert rebuilt == dataclasses.replace(direct, figure="")

@@ -70,15 +70,32 @@ def versions() -> dict[str, str]:
 
 @functools.cache
 def git_commit() -> dict | None:
-    """The commit of the checkout heli3dof runs from ({"commit", "dirty"}), else None."""
+    """The commit heli3dof runs from: {"commit", "dirty", "source"}, else None.
+
+    ``source`` "package": the package's own folder is a checkout (an editable install).
+    ``source`` "working folder": an installed copy (``pip install .``), run from inside a
+    heli3dof checkout: that checkout's commit, which the copy was most likely built from
+    (not verified: the copy may be older)."""
     here = Path(__file__).resolve().parents[1]  # the package folder
+    for folder, source in ((here, "package"), (Path.cwd(), "working folder")):
+        found = _checkout_commit(folder, here if source == "package" else None)
+        if found:
+            return {**found, "source": source}
+    return None
+
+
+def _checkout_commit(folder: Path, package: Path | None) -> dict | None:
+    """{"commit", "dirty"} of the heli3dof checkout holding ``folder`` (whose package folder
+    must be ``package`` when given), else None."""
     try:
 
         def git(*args):
-            return subprocess.run(["git", "-C", str(here), *args], capture_output=True,
+            return subprocess.run(["git", "-C", str(folder), *args], capture_output=True,
                                   text=True, timeout=5, check=True).stdout.strip()  # fmt: skip
 
-        if Path(git("rev-parse", "--show-toplevel")).resolve() / "src" / "heli3dof" != here:
+        top = Path(git("rev-parse", "--show-toplevel")).resolve()
+        mine = top / "src" / "heli3dof"
+        if (package is not None and mine != package) or not (mine / "__init__.py").is_file():
             return None  # an installed copy inside some other repository
         commit = git("rev-parse", "HEAD")
         dirty = bool(git("status", "--porcelain", "--untracked-files=no"))
@@ -180,6 +197,14 @@ class SimResult:
     t_fail: float | None
     dt: float
     info: RunInfo
+
+    def __repr__(self) -> str:
+        """One line: what was run and how it ended (not the arrays)."""
+        span = f"{self.t[-1]:g} s" if self.t.size else "0 s"
+        state = "kept control" if self.success else f"lost control: {self.message}"
+        return (f"SimResult(scenario={self.info.scenario!r}, controller="
+                f"{self.info.controller_name!r}, {self.t.size} samples over {span}, {state}, "
+                f"signals={list(self.signals)})")  # fmt: skip
 
     @property
     def errors(self) -> np.ndarray:
