@@ -43,6 +43,21 @@ def test_the_reference_lists_every_key_with_its_default_and_range():
     assert "| `restitution` | float | - | 0 | ≥ 0; finite; must be in [0, 1] |" in page
 
 
+def test_committed_generated_pages_are_up_to_date():
+    # The CLI, scenario-reference and units pages are readable in the source; after a change
+    # to the parser, a scenario key or a unit, run `python tools/mkdocs_hooks.py`.
+    spec = importlib.util.spec_from_file_location(
+        "mkdocs_hooks", ROOT / "tools" / "mkdocs_hooks.py"
+    )
+    hooks = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(hooks)
+    for name, page in (("cli", "cli.md"), ("scenario-reference", "scenario-reference.md"),
+                       ("units", "units.md")):  # fmt: skip
+        text = (ROOT / "docs" / page).read_text(encoding="utf-8")
+        assert f"<!-- generated: {name} -->\n" in text and hooks.END in text, page
+        assert hooks.render(text) == text, f"docs/{page} is stale: python tools/mkdocs_hooks.py"
+
+
 @pytest.mark.slow
 @pytest.mark.skipif(importlib.util.find_spec("mkdocs") is None, reason="the docs extra")
 def test_the_site_builds_strictly(tmp_path):

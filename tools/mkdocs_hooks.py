@@ -23,9 +23,24 @@ def scenario_reference() -> str:
 
 
 def cli() -> str:
+    import os
+
     from heli3dof.cli import parser
 
-    p = parser()
+    width = os.environ.get("COLUMNS")
+    os.environ["COLUMNS"] = "100"  # argparse wraps to the terminal: the same page everywhere
+    try:
+        p = parser()
+        out = _cli_help(p)
+    finally:
+        if width is None:
+            os.environ.pop("COLUMNS", None)
+        else:
+            os.environ["COLUMNS"] = width
+    return out
+
+
+def _cli_help(p) -> str:
     out = ["```text", p.format_help().rstrip(), "```", ""]
     sub = next(a for a in p._actions if a.__class__.__name__ == "_SubParsersAction")
     for name, command in sub.choices.items():
@@ -69,8 +84,43 @@ def pd_table() -> str:
 
 GENERATORS = {"scenario-reference": scenario_reference, "cli": cli, "units": units,
               "controllers": controllers, "pd-table": pd_table}  # fmt: skip
-_MARKER = re.compile(r"<!-- generated: ([\w-]+) -->")
+#: Generated blocks committed in the source (readable on GitHub without a build), kept up to
+#: date by ``python tools/mkdocs_hooks.py`` and checked by tests/test_docs.py; the others
+#: (they run simulations) are generated when the site is built.
+COMMITTED = ("cli", "scenario-reference", "units")
+END = "<!-- end generated -->"
+_BLOCK = re.compile(r"<!-- generated: ([\w-]+) -->\n(?:(.*?)\n" + re.escape(END) + r"\n?)?", re.S)
+
+
+def render(markdown: str, names=COMMITTED) -> str:
+    """``markdown`` with each generated block of ``names`` regenerated (marker, content, end
+    marker); other markers are left as they are."""
+
+    def block(m):
+        name = m.group(1)
+        if name not in names:
+            return m.group(0)
+        return f"<!-- generated: {name} -->\n{GENERATORS[name]().rstrip()}\n{END}\n"
+
+    return _BLOCK.sub(block, markdown)
 
 
 def on_page_markdown(markdown, page, config, files):
-    return _MARKER.sub(lambda m: GENERATORS[m.group(1)](), markdown)
+    return render(markdown, names=tuple(GENERATORS))
+
+
+def write(docs: Path = ROOT / "docs") -> list[Path]:
+    """Regenerate the committed blocks of every page in ``docs``; the pages changed."""
+    changed = []
+    for page in sorted(docs.glob("*.md")):
+        text = page.read_text(encoding="utf-8")
+        new = render(text)
+        if new != text:
+            page.write_text(new, encoding="utf-8")
+            changed.append(page)
+    return changed
+
+
+if __name__ == "__main__":
+    for path in write():
+        print(f"wrote {path.relative_to(ROOT)}")
