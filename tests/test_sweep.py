@@ -219,6 +219,12 @@ def test_resume_redoes_missing_and_broken_parts_only(tmp_path):
     assert parts[0].stat().st_mtime_ns == kept
     assert not list((out / "runs").glob(".*"))
     assert table(out).equals(table(tmp_path / "ref"))
+    again = run_sweep(spec, out, resume=True, progress=None, figures=False)  # complete already
+    assert again.computed_chunks == 0 and table(out).equals(table(tmp_path / "ref"))
+    summary = (out / "summary.md").read_text()
+    assert (
+        "no run computed (the sweep was already complete)" in summary and " 0 runs/s" not in summary
+    )
 
 
 @pytest.mark.slow

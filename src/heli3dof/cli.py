@@ -370,7 +370,7 @@ def _interrupt_advice(args) -> str:
 
     out = Path(args.out or Path("sweeps") / Path(args.spec).stem)
     if (out / MANIFEST).is_file():
-        return f"; complete it with: heli3dof sweep {args.spec} --resume --out {out}"
+        return f"; complete it with --resume --out {out}"
     return f"; nothing was kept in {out}, run the command again to start over"
 
 

@@ -175,7 +175,12 @@ def write_summary(out: Path, spec: SweepSpec, rows: list[dict], info: dict) -> l
         f"per controller; master seed {spec.seed}; spec hash `{info['spec_hash'][:16]}`",
         "- variables: " + ", ".join(f"`{v.path}` ({v.kind})" for v in spec.variables),
         f"- wall time {info.get('elapsed', math.nan):.1f} s this session, "
-        f"{info.get('rate', math.nan):.0f} runs/s; backend {info.get('backend', '?')}",
+        + (
+            f"{info['rate']:.0f} runs/s"
+            if info.get("rate", 0) > 0
+            else "no run computed (the sweep was already complete)"
+        )
+        + f"; backend {info.get('backend', '?')}",
         "",
         "Quantiles of σ_e and σ_c are over the runs that kept control; runs that lost control "
         "and invalid samples are counted apart.",
