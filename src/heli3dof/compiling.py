@@ -109,13 +109,23 @@ def measured_times() -> dict[str, float]:
 
 
 def _store(key: str, seconds: float) -> None:
-    from .io import atomic_write
+    """Record a compile time (written atomically: a temporary file renamed over the old one;
+    not through ``heli3dof.io``, which lies above ``jit`` in the layers of docs/design.md)."""
+    import tempfile
 
     with contextlib.suppress(Exception):
         times = measured_times()
         times[key] = round(seconds, 1)
-        with atomic_write(_times_path()) as fh:
-            json.dump(times, fh, indent=1, sort_keys=True)
+        path = _times_path()
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+        try:
+            with os.fdopen(fd, "w", encoding="utf-8") as fh:
+                json.dump(times, fh, indent=1, sort_keys=True)
+            os.replace(tmp, path)
+        finally:
+            with contextlib.suppress(OSError):
+                os.unlink(tmp)
 
 
 def estimate(family: str, key: str = "") -> tuple[float, str]:
