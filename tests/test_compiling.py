@@ -61,3 +61,12 @@ def test_a_sigint_while_numba_compiles_interrupts_at_once(monkeypatch):
         reached = True
     assert not reached
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+
+
+def test_a_held_sigint_stops_the_next_compile_before_it_starts():
+    # Held while no compile runs (the kernel's cache load, its run), it must not wait for a
+    # minute-long compile that starts afterwards.
+    with pytest.raises(KeyboardInterrupt), compiling.deferred_interrupt():
+        os.kill(os.getpid(), signal.SIGINT)
+        compiling._TRACKER.on_start(type("Event", (), {"data": {}})())
+    assert compiling._TRACKER.depth == 0 and not compiling._PENDING

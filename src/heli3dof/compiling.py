@@ -18,7 +18,8 @@ is on in the command line and in the Python API (the gym's first compile too);
 ``KeyboardInterrupt`` when numba boxes the results, and numba then crashes
 (``SystemError: … returned a result with an exception set``, or a segmentation fault).
 ``deferred_interrupt()`` around the call holds a SIGINT until the kernel returns and raises
-``KeyboardInterrupt`` then; during a compile (pure Python) it interrupts at once.
+``KeyboardInterrupt`` then; during a compile (pure Python) it interrupts at once, and a held
+one stops the next compile before it starts (a cold batch compile takes a minute).
 """
 
 from __future__ import annotations
@@ -70,6 +71,9 @@ class _Tracker(event.Listener):
         self.announced: set[str] = set()
 
     def on_start(self, ev) -> None:
+        if _PENDING and threading.current_thread() is threading.main_thread():
+            _PENDING.clear()  # a Ctrl-C held by deferred_interrupt: do not start a compile
+            raise KeyboardInterrupt
         self.depth += 1
         func = getattr(ev.data.get("dispatcher"), "py_func", None)
         family = _family(func) if self.depth == 1 else None
@@ -148,6 +152,8 @@ def notice(family: str, key: str = "") -> str:
             "later runs load it from the cache")  # fmt: skip
 
 
+#: SIGINTs held by ``deferred_interrupt`` (main thread only).
+_PENDING: list[int] = []
 _TRACKER = _Tracker()
 event.register("numba:compile", _TRACKER)
 
@@ -176,19 +182,20 @@ def deferred_interrupt():
             or signal.getsignal(signal.SIGINT) is not signal.default_int_handler):  # fmt: skip
         yield
         return
-    caught: list[int] = []
 
     def hold(signum, frame):
         if compiling():
             raise KeyboardInterrupt
-        caught.append(signum)
+        _PENDING.append(signum)  # raised when the block ends, or when a compile would start
 
+    _PENDING.clear()
     signal.signal(signal.SIGINT, hold)
     try:
         yield
     finally:
         signal.signal(signal.SIGINT, signal.default_int_handler)
-    if caught:
+    if _PENDING:
+        _PENDING.clear()
         raise KeyboardInterrupt
 
 
