@@ -35,6 +35,7 @@ _LAZY = {
     "linearize": ("interop", "linearize"),
     "to_nlsys": ("interop", "to_nlsys"),
     "animate": ("animation", "animate"),
+    "identify": ("identify", None),  # the package, callable: identify.identify
     "Scenario": ("scenario.scenario", "Scenario"),
     "HeliParams": ("model.params", "HeliParams"),
     "Reference": ("model.references", "Reference"),
@@ -71,6 +72,7 @@ __all__ = [
     "linearize",
     "to_nlsys",
     "animate",
+    "identify",
     "Scenario",
     "HeliParams",
     "Reference",
@@ -114,6 +116,7 @@ def __dir__() -> list[str]:
 
 if TYPE_CHECKING:  # pragma: no cover - for type checkers and IDEs
     from .animation import animate
+    from .identify import identify
     from .api import build_scenario, compare, load_scenario, presets, run
     from .controllers.base import Controller, check_controller
     from .controllers.registry import make_controller

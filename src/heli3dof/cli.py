@@ -302,6 +302,9 @@ def parser() -> argparse.ArgumentParser:
     rep = sub.add_parser("reproduce", help="run every experiment of Sec. 4 and write the report")
     rep.add_argument("--out", metavar="DIR", default="results", help="output folder (results/)")
     rep.set_defaults(func=_reproduce)
+    from .identify.commands import add_parsers as identify_parsers
+
+    identify_parsers(sub, {"overrides": overrides})
     return p
 
 
