@@ -12,6 +12,7 @@ nav:
   - Tutorial: tutorial.md
   - Reproduction findings: findings.md
   - Gymnasium environments: gym.md
+  - Identifying a rig: identify.md
   - Reference:
       - Scenario files: scenario-reference.md
       - Command line: cli.md

@@ -53,7 +53,10 @@ estimator PSDs 1e-3 (acceleration), 1e-2 (d), d_max = (5, 5, 20) rad/s².
 Priors (what a user sets; the controller never reads the simulated plant): ``model`` =
 "paper" (Table 1, ±10 N per motor) or "quanser" (Quanser values, K_f · 24 V = ±2.85 N per
 motor; registry name ``adaptive-lab-quanser``), ``motor_limits`` to override, rotor lag
-0.03 s, delay 1 sample, encoder counts (4096, 8192, 4096), noise 5e-4 rad, gyroscopic terms.
+0.03 s, delay 1 sample, encoder counts (4096, 8192, 4096), noise 5e-4 rad, gyroscopic terms;
+``prior`` = a plant file (``heli3dof identify``'s plant.toml, ``controllers.prior``): its
+[plant] replaces the model's parameters, its rotor lag and delay the lag and delay priors
+(the motor limits stay the model's, or ``motor_limits``).
 
 Ablation (σ_e realistic | quanser-nominal; full 0.0279 | 0.1135): sensor rates instead of
 x̂ 0.0329 | 0.127 (39 % of samples allocation-limited); no pitch prediction 0.0303 | 0.131;
@@ -68,7 +71,7 @@ feedforward, which helps (γ̄_θ = 0: 0.036 | 0.190). Lyapunov V: ``lyapunov``.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -297,6 +300,7 @@ class AdaptiveLabController(AutopilotController):
     """The paper's controller (Eqs. 5–12) for a lab helicopter; docstring: see module."""
 
     model: str = "paper"
+    prior: str | None = None
     motor_limits: tuple[float, float] | None = None
     rotor_lag_prior: float = 0.03
     delay_prior: int = 1
@@ -332,6 +336,7 @@ class AdaptiveLabController(AutopilotController):
     theta_star_rate: float = 1.2
     pitch_rate_bound: float = math.inf
     name: str = "adaptive-lab"
+    _plant_prior: object = field(default=None, init=False, repr=False, compare=False)
 
     kind = Kind.ADAPTIVE_LAB
     signal_names = SIGNALS
@@ -345,6 +350,8 @@ class AdaptiveLabController(AutopilotController):
         super().__post_init__()
         put = object.__setattr__
         choice(self.model, "adaptive-lab model", list(PLANT_PRESETS))
+        if self.prior is not None:
+            self._read_prior()
         if self.motor_limits is not None:
             lo, hi = number_tuple(self.motor_limits, "adaptive-lab motor_limits", 2)
             if not lo < hi:
@@ -375,10 +382,29 @@ class AdaptiveLabController(AutopilotController):
             if not isinstance(getattr(self, key), bool):
                 raise ConfigError(f"adaptive-lab {key} must be true or false")
 
+    def _read_prior(self):
+        """The ``prior`` file into the plant, rotor-lag and delay priors (a lag or delay
+        set apart from the file's is a ConfigError)."""
+        from .prior import read_prior
+
+        if not isinstance(self.prior, str) or not self.prior:
+            raise ConfigError(f"adaptive-lab prior must be a plant file's path, got {self.prior!r}")
+        found = read_prior(self.prior)
+        object.__setattr__(self, "_plant_prior", found.plant)
+        for key, value in (("rotor_lag_prior", found.rotor_lag), ("delay_prior", found.delay)):
+            own = getattr(self, key)
+            if value is None or own == value:
+                continue
+            if own != type(self).__dataclass_fields__[key].default:
+                raise ConfigError(f"adaptive-lab {key} = {own} and prior {self.prior!r} "
+                                  f"(which gives {value}): set one of them")  # fmt: skip
+            object.__setattr__(self, key, value)
+
     @property
-    def prior(self):
-        """The nominal parameters the controller is told (never the simulated plant)."""
-        return PLANT_PRESETS[self.model]
+    def nominal(self):
+        """The nominal parameters the controller is told (never the simulated plant): the
+        ``prior`` file's plant, else the ``model`` preset's."""
+        return PLANT_PRESETS[self.model] if self._plant_prior is None else self._plant_prior
 
     def forces(self) -> tuple[float, float]:
         """Per-motor force limits [N] the allocation respects."""
@@ -388,7 +414,7 @@ class AdaptiveLabController(AutopilotController):
         """K and Γ of Eqs. 11–12 from the normalised gains and the prior P₀ (Eq. 10):
         K_• = K̄_• P₀_• (so that K̄ is the rate [1/s] at which s decays for P̂ = P),
         Γ_i = γ̄_i P₀_i² and the projection box p_box · P₀."""
-        p0 = self.prior.regressor_params()
+        p0 = self.nominal.regressor_params()
         k = np.array(self.K) * p0[[0, 2, 3]]
         gamma = np.array(self.gamma) * p0**2
         a, b = p0 * self.p_box[0], p0 * self.p_box[1]
@@ -396,7 +422,7 @@ class AdaptiveLabController(AutopilotController):
                 "p_hat0": np.array(self.p_hat0) * p0}  # fmt: skip
 
     def kernel(self, dt: float) -> tuple[int, np.ndarray, np.ndarray]:
-        prior, (lo, hi) = self.prior, self.forces()
+        prior, (lo, hi) = self.nominal, self.forces()
         g = self.absolute_gains()
         quanta = [2.0 * math.pi / c if c else 0.0 for c in self.counts_prior]
         est = estimator_params(

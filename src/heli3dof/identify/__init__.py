@@ -5,6 +5,7 @@ held-out validation (``fit``, on the compiled plant of ``replay``) and its resul
 
 from __future__ import annotations
 
+import contextlib
 import sys
 import types
 import warnings
@@ -31,6 +32,17 @@ def _record(item, i: int) -> Record:
     raise ConfigError(f"records[{i}] must be a CSV path, a Record or a SimResult, got {item!r}")
 
 
+def _one_blas_thread():
+    """One BLAS thread while fitting, if threadpoolctl is installed (the ``identify`` extra):
+    the fit's vectors are small and its simulations run on numba's threads, and on a busy
+    machine BLAS threads spinning beside them made the fit twice as slow."""
+    try:
+        from threadpoolctl import threadpool_limits
+    except ImportError:
+        return contextlib.nullcontext()
+    return threadpool_limits(limits=1, user_api="blas")
+
+
 def identify(records, *, model: str = "lab", holdout: float = 0.3, lengths=None,
              clip: float = 3.0, delay: int | None = None):  # fmt: skip
     """Fit ``model`` ("ideal" or "lab") to ``records`` (CSV paths, ``Record`` or
@@ -52,7 +64,7 @@ def identify(records, *, model: str = "lab", holdout: float = 0.3, lengths=None,
             raise ConfigError(f"records have different sample rates {rates} [Hz]; identify "
                               f"needs one rate (resample them, or identify them separately)")  # fmt: skip
     options = Options(model=model, holdout=holdout, clip=clip, delay=delay)
-    with warnings.catch_warnings(record=True) as caught:
+    with warnings.catch_warnings(record=True) as caught, _one_blas_thread():
         warnings.simplefilter("always", Heli3dofWarning)
         with np.errstate(all="ignore"):
             outcome = fit(recs, options)

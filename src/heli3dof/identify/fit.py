@@ -42,6 +42,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.optimize
 import scipy.signal
+import scipy.sparse
 
 from ..errors import ConfigError, Heli3dofWarning
 from ..model.extensions import VECTOR as EXT_VECTOR
@@ -274,11 +275,12 @@ class Model:
         return h
 
     def jacobian(self, z, globals_only: bool = False):
-        """∂r/∂z (n·3, size) as a dense array; with ``globals_only`` only the initial-state
-        columns (the parameters held)."""
+        """∂r/∂z (n·3, size) as a sparse CSR matrix (the initial states of a clip reach only
+        its own rows); with ``globals_only`` only the initial-state columns (θ and the
+        offsets held)."""
         theta, off, x0 = self.unpack(z)
         h = self.steps(z)
-        ng, n = self.ng, self.data.u.shape[0]
+        ng, n, R = self.ng, self.data.u.shape[0], self.R
         sets, X0s = [theta], [x0]
         if not globals_only:
             for j in range(ng):
@@ -286,34 +288,42 @@ class Model:
                 t[j] += h[j]
                 sets.append(t)
                 X0s.append(x0)
-        hx = h[ng + 2 * self.R :].reshape(self.C, 6)
+        hx = h[ng + 2 * R :].reshape(self.C, 6)
         for j in range(6):
             xj = x0.copy()
             xj[:, j] += hx[:, j]
             sets.append(theta)
             X0s.append(xj)
         sims = self.simulate(np.array(sets), np.array(X0s))
-        base = sims[0]
-        w = self.w
-        J = np.zeros((n, 3, self.size))
+        base, w = sims[0], self.w
+        rows3 = np.arange(3 * n)
+        data, rows, cols = [], [], []
+        first = 0 if globals_only else ng + 2 * R
         col = 1
         if not globals_only:
             for j in range(ng):
-                J[:, :, j] = -(sims[col] - base) * w / h[j]
+                data.append((-(sims[col] - base) * w / h[j]).ravel())
+                rows.append(rows3)
+                cols.append(np.full(3 * n, j))
                 col += 1
-            rec = self.data.record_of
-            for r in range(self.R):
-                on = rec == r
-                J[on, 0, ng + 2 * r] = -w[0]
-                J[on, 2, ng + 2 * r + 1] = -w[2]
-        first = ng + 2 * self.R
-        clip = self.data.clip_of
+            k = np.arange(n)
+            for axis, shift in ((0, 0), (2, 1)):
+                data.append(np.full(n, -w[axis]))
+                rows.append(3 * k + axis)
+                cols.append(ng + 2 * self.data.record_of + shift)
+        clip = np.repeat(self.data.clip_of, 3)
         for j in range(6):
-            d = -(sims[col] - base) * w / hx[clip, j][:, None]
+            step = np.repeat(hx[self.data.clip_of, j], 3)
+            data.append((-(sims[col] - base) * w).ravel() / step)
+            rows.append(rows3)
+            cols.append(first + 6 * clip + j)
             col += 1
-            J[np.arange(n), :, first + 6 * clip + j] = d
-        J = J.reshape(3 * n, self.size)
-        return np.where(np.isfinite(J), J, 0.0)
+        values = np.concatenate(data)
+        values[~np.isfinite(values)] = 0.0
+        size = 6 * self.C if globals_only else self.size
+        return scipy.sparse.csr_matrix(
+            (values, (np.concatenate(rows), np.concatenate(cols))), shape=(3 * n, size)
+        )
 
 
 # ---------------------------------------------------------------- stage 1: equation error
@@ -434,7 +444,7 @@ def _solve(model: Model, z0, max_nfev, loss="linear"):
     z0 = np.clip(z0, inside_lo, inside_hi)
     sol = scipy.optimize.least_squares(
         model.residuals, z0, jac=model.jacobian, bounds=(lo, hi), method="trf",
-        loss=loss, f_scale=3.0, x_scale="jac", max_nfev=max_nfev,
+        loss=loss, f_scale=3.0, x_scale="jac", max_nfev=max_nfev, tr_solver="lsmr",
         ftol=1e-10, xtol=1e-10, gtol=1e-10,
     )  # fmt: skip
     return sol
@@ -476,7 +486,7 @@ def whiteness(res: np.ndarray, rows: list[np.ndarray], lags: int = WHITENESS_LAG
 def _covariance(model: Model, z, res_w):
     """Covariance of [θ, offsets] with the clips' initial states profiled out: the
     Newey–West sandwich A⁻¹ B A⁻¹ over each clip's residual series per axis."""
-    J = model.jacobian(z)
+    J = model.jacobian(z).toarray()
     k = model.ng + 2 * model.R
     n = model.data.u.shape[0]
     Jk = J[:, :k].reshape(n, 3, k)
@@ -571,16 +581,14 @@ def _log_likelihood(m: Model, z) -> float:
 
 def _fit_states(m: Model, fixed, x0, max_nfev):
     """The clips' initial states (C, 6) fitted with θ and the offsets ``fixed``."""
-    k = fixed.size
-
     def res(x):
         return m.residuals(np.concatenate([fixed, x]))
 
     def jac(x):
-        return m.jacobian(np.concatenate([fixed, x]), globals_only=True)[:, k:]
+        return m.jacobian(np.concatenate([fixed, x]), globals_only=True)
 
     sol = scipy.optimize.least_squares(res, x0.ravel(), jac=jac, method="trf", x_scale="jac",
-                                       max_nfev=max_nfev)  # fmt: skip
+                                       max_nfev=max_nfev, tr_solver="lsmr")  # fmt: skip
     return sol.x, sol.nfev
 
 

@@ -128,7 +128,7 @@ def apply_scenario(scenario: Scenario, items) -> Scenario:
 
 #: What an override may set beyond the sweep's roots: timing, seed, limits and the labels.
 OVERRIDE_ROOTS = (*ROOTS, "duration", "fs", "substeps", "seed", "limits", "name", "description")
-_BARE = re.compile(r"[A-Za-z_][\w.+-]*")
+_BARE = re.compile(r"[A-Za-z_./~][\w./+~-]*")  # a word or a path (controller.prior=DIR/x.toml)
 
 
 def parse_value(text: str, path: str = "value"):
