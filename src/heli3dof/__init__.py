@@ -116,11 +116,11 @@ def __dir__() -> list[str]:
 
 if TYPE_CHECKING:  # pragma: no cover - for type checkers and IDEs
     from .animation import animate
-    from .identify import identify
     from .api import build_scenario, compare, load_scenario, presets, run
     from .controllers.base import Controller, check_controller
     from .controllers.registry import make_controller
     from .errors import ConfigError, Heli3dofError, Heli3dofWarning
+    from .identify import identify
     from .interop import linearize, to_nlsys
     from .model.disturbances import Disturbances, InputTorque, MeasurementOffset, StateJump
     from .model.extensions import PlantExtensions

@@ -61,8 +61,10 @@ def identify(records, *, model: str = "lab", holdout: float = 0.3, lengths=None,
     if len(recs) > 1:
         rates = {r.name: round(r.fs, 6) for r in recs}
         if len(set(rates.values())) > 1:
-            raise ConfigError(f"records have different sample rates {rates} [Hz]; identify "
-                              f"needs one rate (resample them, or identify them separately)")  # fmt: skip
+            raise ConfigError(
+                f"records have different sample rates {rates} [Hz]; identify needs one rate "
+                f"(resample them, or identify them separately)"
+            )
     options = Options(model=model, holdout=holdout, clip=clip, delay=delay)
     with warnings.catch_warnings(record=True) as caught, _one_blas_thread():
         warnings.simplefilter("always", Heli3dofWarning)

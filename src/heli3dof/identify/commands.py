@@ -25,8 +25,10 @@ def _excite(args) -> int:
         scenario = override(scenario, args.set)
     scenario = dataclasses.replace(scenario, name=scenario.name)
     check = dry_run(scenario)
-    stops = (f"roll stop {check['roll_stop']:.3g}" if check["roll_stop"] else "no roll stop",
-             f"pitch stop {check['pitch_stop']:.3g}" if check["pitch_stop"] else "no pitch stop")
+    stops = (
+        f"roll stop {check['roll_stop']:.3g}" if check["roll_stop"] else "no roll stop",
+        f"pitch stop {check['pitch_stop']:.3g}" if check["pitch_stop"] else "no pitch stop",
+    )
     line = (f"|eps| <= {check['max_abs_eps']:.3f} rad ({stops[0]}), |theta| <= "
             f"{check['max_abs_theta']:.3f} rad ({stops[1]}), motors clipped "
             f"{100 * check['motors_clipped']:.1f} %")  # fmt: skip
@@ -97,15 +99,30 @@ def add_parsers(sub, parents) -> None:
     exc.set_defaults(func=_excite)
     idf = sub.add_parser("identify", help="fit the plant to recorded runs (CSV)")
     idf.add_argument("records", nargs="+", metavar="RECORD.csv")
-    idf.add_argument("--model", default="lab", choices=("ideal", "lab"),
-                     help="ideal: Eq. 1; lab: with friction, rotor lag, gyroscopic terms (lab)")
-    idf.add_argument("--holdout", type=float, default=0.3,
-                     help="fraction of each record's end kept for validation (0.3)")
-    idf.add_argument("--clip", type=float, default=3.0,
-                     help="seconds simulated from each fitted initial state (3)")
+    idf.add_argument(
+        "--model",
+        default="lab",
+        choices=("ideal", "lab"),
+        help="ideal: Eq. 1; lab: with friction, rotor lag, gyroscopic terms (lab)",
+    )
+    idf.add_argument(
+        "--holdout",
+        type=float,
+        default=0.3,
+        help="fraction of each record's end kept for validation (0.3)",
+    )
+    idf.add_argument(
+        "--clip",
+        type=float,
+        default=3.0,
+        help="seconds simulated from each fitted initial state (3)",
+    )
     idf.add_argument("--delay", type=int, help="measurement delay [samples] if known")
-    idf.add_argument("--lengths", metavar="LA,LW,LH",
-                     help="the rig's arm lengths [m] for the plant file (Quanser's)")
+    idf.add_argument(
+        "--lengths",
+        metavar="LA,LW,LH",
+        help="the rig's arm lengths [m] for the plant file (Quanser's)",
+    )
     idf.add_argument("--out", metavar="DIR", help="write plant.toml, identification.json, "
                                                   "identify.png")  # fmt: skip
     idf.add_argument("--json", action="store_true", help="print one JSON object")

@@ -4,8 +4,9 @@ that moves every axis the identification needs.
 The reference is, on ε* and ψ*, a random step sequence (PRBS-like: dwell times and levels
 drawn from the seed, steps bounded so that the reference's acceleration stays within what
 the rig's pitch can give) plus a multisine of three components (frequencies spread over a
-decade, equal peak accelerations, random phases). Yaw demands tilt the pitch (θ* follows from Eq. 6), so the pitch, the rotor
-lag and the pitch friction are excited through the yaw; direction changes of every axis
+decade, equal peak accelerations, random phases). Yaw demands tilt the pitch (θ* follows
+from Eq. 6), so the pitch, the rotor lag and the pitch friction are excited through the
+yaw; direction changes of every axis
 excite the Coulomb terms. Amplitudes keep ε within ``ROLL_MARGIN`` of the joint stops of
 BASE (or of ``DEFAULT_ROLL`` without stops); the motors' limits are the controller's job
 (adaptive-lab allocates within them).
@@ -34,7 +35,7 @@ DEFAULT_ROLL = 0.3
 YAW_RANGE = 0.7
 #: Largest yaw step [rad] (through ω_n = 1 rad/s: ψ̈* ≤ YAW_JUMP rad/s², a pitch the rig can
 #: hold well inside its stops).
-YAW_JUMP = 0.45
+YAW_JUMP = 0.35
 #: Peak acceleration of each multisine component [rad/s²].
 ROLL_ACCELERATION, YAW_ACCELERATION = 0.08, 0.1
 #: Dwell between steps [s] (uniform).
@@ -82,10 +83,14 @@ def excitation(base, *, duration: float = 60.0, seed: int = 0, controller=None):
     rng = np.random.default_rng(np.random.SeedSequence(seed))
     stops = base.extensions.roll_stops
     roll = ROLL_MARGIN * min(abs(stops[0]), abs(stops[1])) if stops else DEFAULT_ROLL
-    eps = (_steps(rng, duration, 0.7 * roll, 0.6 * roll, 1.0, 2.0),
-           *_multisine(rng, ROLL_ACCELERATION, (0.9, 2.3, 5.1)))
-    psi = (_steps(rng, duration, YAW_RANGE, YAW_JUMP, 0.5, 1.0),
-           *_multisine(rng, YAW_ACCELERATION, (0.7, 1.9, 4.3)))
+    eps = (
+        _steps(rng, duration, 0.7 * roll, 0.6 * roll, 1.0, 2.0),
+        *_multisine(rng, ROLL_ACCELERATION, (0.9, 2.3, 5.1)),
+    )
+    psi = (
+        _steps(rng, duration, YAW_RANGE, YAW_JUMP, 0.5, 1.0),
+        *_multisine(rng, YAW_ACCELERATION, (0.7, 1.9, 4.3)),
+    )
     chosen = controller if controller is not None else controller_for(base)
     return dataclasses.replace(
         base, name=f"excite-{base.name}", reference=Reference(eps=eps, psi=psi),

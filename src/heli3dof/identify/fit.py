@@ -16,15 +16,17 @@ moves the same); the Coulomb smoothing velocity is fixed at the plant's default;
 encoder's offset is not separable from the yaw's initial angle (ψ enters no equation), the
 roll and pitch offsets are (through cos ε, cos θ and sin θ). The measurement delay (whole
 samples, ``DELAYS``) is chosen by a short output-error fit of the first clips for each
-candidate (the likelihood, Σ log mean r² over the axes, decides).
+candidate (the likelihood, Σ log mean r² over the axes, decides), then checked against its
+neighbours started from the converged fit (a rotor lag can mimic a sample of delay).
 
 Method. (1) Equation error: angle derivatives by Savitzky–Golay, the model linear in its
 parameters (both sides smoothed alike), for a start. (2) Output error:
 the compiled plant (``replay``) simulated over clips of the training data, each clip from its
 own initial state (nuisance parameters, with an offset of the roll and pitch encoders per
 record), residuals weighted by each axis's noise level, ``scipy.optimize.least_squares``
-(trf with bounds: Gauss–Newton steps, then a polish with the soft-L1 loss), the Jacobian by forward differences of all parameters in one
-batched call (the clips' initial states perturbed together: each clip only sees its own).
+(trf with bounds: Gauss–Newton steps, then a polish with the soft-L1 loss), the Jacobian
+by forward differences of all parameters in one batched call (the clips' initial states
+perturbed together: each clip only sees its own).
 (3) Uncertainty: the initial states profiled out, the covariance of the rest by the
 Newey–West (HAC) sandwich over each clip's residual series, so correlated residuals widen
 the intervals instead of hiding. (4) Validation: on the held-out end of each record, clips of
@@ -71,10 +73,15 @@ DELAYS = (0, 1, 2, 3)
 #: The delay is screened on the first SCREEN_CLIPS clips of the training data, each
 #: candidate fitted with SCREEN_NFEV evaluations; the best goes on.
 SCREEN_CLIPS, SCREEN_NFEV = 3, 8
+#: Evaluations of each neighbouring delay from the converged fit's parameters, on the first
+#: NEIGHBOUR_CLIPS clips.
+NEIGHBOUR_NFEV, NEIGHBOUR_CLIPS = 10, 6
 #: Rotor lag the fit starts from [s].
 INITIAL_LAG = 0.03
+#: A clip whose residual is this many times the median clip's is left out (a stop, a bump).
+OUTLIER_CLIP = 4.0
 #: Bartlett window of the HAC covariance [s].
-HAC_WINDOW = 0.5
+HAC_WINDOW = 1.5
 #: Lags of the whiteness test [samples].
 WHITENESS_LAGS = 25
 
@@ -88,7 +95,7 @@ class Options:
     model: str = "lab"
     holdout: float = 0.3
     clip: float = 3.0
-    substeps: int = 1
+    substeps: int = 2
     max_nfev: int = 20
     delay: int | None = None
 
@@ -135,6 +142,15 @@ class Data:
         n = int(np.searchsorted(self.clip_of, clips))
         return Data(self.u[:n], self.y[:n], self.t[:n], self.segment_start[:n],
                     self.clip_start[:n], self.clip_of[:n], self.record_of[:n])  # fmt: skip
+
+    def subset(self, keep: np.ndarray) -> Data:
+        """The clips flagged in ``keep`` (C,), renumbered; each starts a segment of its own
+        (the rotors restart at the command there)."""
+        rows = keep[self.clip_of]
+        new_id = np.cumsum(keep) - 1
+        start = self.segment_start[rows] | self.clip_start[rows]
+        return Data(self.u[rows], self.y[rows], self.t[rows], start, self.clip_start[rows],
+                    new_id[self.clip_of[rows]], self.record_of[rows])  # fmt: skip
 
     def clip_rows(self) -> list[np.ndarray]:
         starts = np.flatnonzero(self.clip_start)
@@ -435,6 +451,10 @@ def _bounds(model: Model):
     return lo, hi
 
 
+#: Largest dense Jacobian [entries] solved exactly (SVD); beyond, LSMR on the sparse one.
+DENSE = 15_000_000
+
+
 def _solve(model: Model, z0, max_nfev, loss="linear"):
     lo, hi = _bounds(model)
     finite_lo, finite_hi = np.isfinite(lo), np.isfinite(hi)
@@ -442,9 +462,16 @@ def _solve(model: Model, z0, max_nfev, loss="linear"):
     inside_lo[finite_lo] += 1e-9 * (np.abs(lo[finite_lo]) + 1e-3)
     inside_hi[finite_hi] -= 1e-9 * (np.abs(hi[finite_hi]) + 1e-3)
     z0 = np.clip(z0, inside_lo, inside_hi)
+    dense = 3 * model.data.u.shape[0] * model.size <= DENSE
+
+    def jac(z):
+        J = model.jacobian(z)
+        return J.toarray() if dense else J
+
     sol = scipy.optimize.least_squares(
-        model.residuals, z0, jac=model.jacobian, bounds=(lo, hi), method="trf",
-        loss=loss, f_scale=3.0, x_scale="jac", max_nfev=max_nfev, tr_solver="lsmr",
+        model.residuals, z0, jac=jac, bounds=(lo, hi), method="trf",
+        loss=loss, f_scale=3.0, x_scale="jac", max_nfev=max_nfev,
+        tr_solver="exact" if dense else "lsmr",
         ftol=1e-10, xtol=1e-10, gtol=1e-10,
     )  # fmt: skip
     return sol
@@ -455,7 +482,11 @@ def fit_percent(y: np.ndarray, yhat: np.ndarray) -> dict[str, float]:
     out = {}
     for i, a in enumerate(AXES):
         den = np.linalg.norm(y[:, i] - y[:, i].mean())
-        out[a] = float(100.0 * (1.0 - np.linalg.norm(y[:, i] - yhat[:, i]) / den)) if den > 0 else float("nan")
+        out[a] = (
+            float(100.0 * (1.0 - np.linalg.norm(y[:, i] - yhat[:, i]) / den))
+            if den > 0
+            else float("nan")
+        )
     return out
 
 
@@ -573,6 +604,18 @@ class FitOutcome:
     stages: dict
 
 
+def _clips_to_keep(m: Model, z):
+    """Clips whose residual RMS (any axis, in units of that axis's median clip) is below
+    ``OUTLIER_CLIP``; and each clip's worst ratio."""
+    res = m.data.y - m.predict(z)
+    rms = np.array([np.sqrt(np.mean(res[r] ** 2, axis=0)) for r in m.rows])
+    ratio = np.max(rms / np.maximum(np.median(rms, axis=0), 1e-12), axis=1)
+    keep = ratio < OUTLIER_CLIP
+    if keep.sum() < max(2, keep.size // 2):  # not outliers but a model that does not fit
+        keep[:] = True
+    return keep, ratio
+
+
 def _log_likelihood(m: Model, z) -> float:
     """Σ over axes of log mean r² (Gaussian, each axis's level estimated): lower is better."""
     res = m.data.y - m.predict(z)
@@ -581,14 +624,19 @@ def _log_likelihood(m: Model, z) -> float:
 
 def _fit_states(m: Model, fixed, x0, max_nfev):
     """The clips' initial states (C, 6) fitted with θ and the offsets ``fixed``."""
+
     def res(x):
         return m.residuals(np.concatenate([fixed, x]))
 
-    def jac(x):
-        return m.jacobian(np.concatenate([fixed, x]), globals_only=True)
+    dense = 3 * m.data.u.shape[0] * 6 * m.C <= DENSE
 
+    def jac(x):
+        J = m.jacobian(np.concatenate([fixed, x]), globals_only=True)
+        return J.toarray() if dense else J
+
+    solver = "exact" if dense else "lsmr"
     sol = scipy.optimize.least_squares(res, x0.ravel(), jac=jac, method="trf", x_scale="jac",
-                                       max_nfev=max_nfev, tr_solver="lsmr")  # fmt: skip
+                                       max_nfev=max_nfev, tr_solver=solver)  # fmt: skip
     return sol.x, sol.nfev
 
 
@@ -645,11 +693,64 @@ def fit(records: list[Record], options: Options = Options()) -> FitOutcome:
         raise ConfigError("the records are too short to fit (after the held-out part)")
     _, delay, train, hold, start_params = min(screened, key=lambda c: c[0])
     stages = {"screen": (evaluations, time.perf_counter() - start)}
-    m = Model(train, options.model, len(records), sigma, options.substeps, dt)
-    x0, nfev = _fit_states(m, start_params, _initial_states(train, dt), SCREEN_NFEV)
-    sol = _solve(m, np.concatenate([start_params, x0]), options.max_nfev)
-    evaluations += nfev + sol.nfev
-    stages["fit"] = (nfev + sol.nfev, time.perf_counter() - start)
+
+    def fit_at(d, params, nfev, clips=None):
+        """(log-likelihood, delay, model, solution, train, holdout) at delay ``d`` from the
+        parameters ``params`` (θ and offsets): initial states first, then everything; on the
+        first ``clips`` clips only if given."""
+        tr, ho = _split(records, segments, d, options.holdout, clip_samples)
+        if clips is not None:
+            tr = tr.head(clips)
+        mm = Model(tr, options.model, len(records), sigma, options.substeps, dt)
+        x, n1 = _fit_states(mm, params, _initial_states(tr, dt), SCREEN_NFEV)
+        so = _solve(mm, np.concatenate([params, x]), nfev)
+        return _log_likelihood(mm, so.x), d, mm, so, tr, ho, n1 + so.nfev
+
+    current = fit_at(delay, start_params, options.max_nfev)
+    evaluations += current[-1]
+    tried = {delay}
+    # The delay's neighbours from the converged parameters: a better one takes over.
+    while True:
+        params = current[3].x[: current[2].ng + 2 * current[2].R]
+        moves = []
+        for nb in (current[1] - 1, current[1] + 1):
+            if nb in delays and nb not in tried and nb >= 0:
+                tried.add(nb)
+                start_nb = params.copy()
+                if options.model == "lab":  # the lag had absorbed the sample of delay
+                    start_nb[10] = max(params[10] - (nb - current[1]) * dt, 0.2 * params[10])
+                moves.append(fit_at(nb, start_nb, NEIGHBOUR_NFEV, NEIGHBOUR_CLIPS))
+                evaluations += moves[-1][-1]
+                table[f"delay={nb} (from the fit)"] = moves[-1][0]
+        # The current fit's likelihood on the same first clips.
+        rows = current[2].data.clip_of < NEIGHBOUR_CLIPS
+        res = (current[2].data.y - current[2].predict(current[3].x))[rows]
+        here = float(np.sum(np.log(np.mean(res**2, axis=0))))
+        table[f"delay={current[1]} (the fit)"] = here
+        better = [c for c in moves if c[0] < here]
+        if not better:
+            break
+        best_move = min(better, key=lambda c: c[0])
+        params = best_move[3].x[: best_move[2].ng + 2 * best_move[2].R]
+        current = fit_at(best_move[1], params, options.max_nfev)
+        evaluations += current[-1]
+    _, delay, m, sol, train, hold, _ = current
+    stages["fit"] = (evaluations, time.perf_counter() - start)
+    # Clips the model cannot follow (an arm on a stop, a bump) are left out, said, refitted.
+    keep, level = _clips_to_keep(m, sol.x)
+    if not keep.all():
+        for c in np.flatnonzero(~keep):
+            rows = train.clip_rows()[c]
+            name = records[int(train.record_of[rows[0]])].name
+            _warn(f"record {name!r}: the clip t = {train.t[rows[0]]:.2f}–"
+                  f"{train.t[rows[-1]]:.2f} s is left out: its residual is {level[c]:.0f}× "
+                  f"the typical clip's (a joint stop, a bump?)")  # fmt: skip
+        theta_off = sol.x[: m.ng + 2 * m.R]
+        x0 = m.unpack(sol.x)[2][keep]
+        train = train.subset(keep)
+        m = Model(train, options.model, len(records), sigma, options.substeps, dt)
+        sol = _solve(m, np.concatenate([theta_off, x0.ravel()]), options.max_nfev)
+        evaluations += sol.nfev
     # Re-weight by the residuals' own level per axis, then polish.
     for _ in range(2):
         res = train.y - m.predict(sol.x)

@@ -29,6 +29,8 @@ LOSS_ANGLE = 1.2
 #: An angle held within one encoder count this long while the inputs move is an arm resting
 #: on a stop [s].
 HELD_TIME = 0.5
+#: Time left out around a stop contact [s].
+STOP_MARGIN = 0.3
 #: Largest record read [bytes].
 MAX_RECORD_SIZE = 200_000_000
 
@@ -87,8 +89,9 @@ def read_record(path, name: str | None = None) -> Record:
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            data = np.genfromtxt(path, delimiter=",", skip_header=1, usecols=[cols.index(c) for c in need],
-                                 dtype=float, invalid_raise=False)  # fmt: skip
+            use = [cols.index(c) for c in need]
+            data = np.genfromtxt(path, delimiter=",", skip_header=1, usecols=use, dtype=float,
+                                 invalid_raise=False)  # fmt: skip
     except ValueError as exc:
         raise ConfigError(f"record {str(path)!r}: cannot read it as CSV ({exc})") from None
     data = np.atleast_2d(data)
@@ -136,7 +139,9 @@ def loss_of_control(record: Record) -> int | None:
     The sample where that began."""
     y, u, n = record.y, record.u, record.t.size
     finite = np.all(np.isfinite(y), axis=1)
-    past = np.flatnonzero(finite & ((np.abs(y[:, 0]) > LOSS_ANGLE) | (np.abs(y[:, 2]) > LOSS_ANGLE)))
+    past = np.flatnonzero(
+        finite & ((np.abs(y[:, 0]) > LOSS_ANGLE) | (np.abs(y[:, 2]) > LOSS_ANGLE))
+    )
     first = int(past[0]) if past.size else None
     window = max(2, int(round(HELD_TIME / record.dt)))
     if n <= window:
@@ -155,6 +160,25 @@ def loss_of_control(record: Record) -> int | None:
         if held.size and (first is None or held[0] < first):
             first = int(held[0])
     return first
+
+
+def stop_contacts(record: Record, near: float = 0.01, apart: float = 0.2) -> np.ndarray:
+    """(n,) flags of samples where ε or θ is within ``near`` [rad] of its recorded extreme,
+    when the record reaches that extreme in two episodes or more ``apart`` [s] (an arm that
+    hits a joint stop; a smooth peak is reached once). The model has no stops."""
+    n = record.t.size
+    out = np.zeros(n, bool)
+    for axis in (0, 2):
+        a = record.y[:, axis]
+        finite = np.isfinite(a)
+        if not finite.any():
+            continue
+        for side in (np.nanmax(a), np.nanmin(a)):
+            at = finite & (np.abs(a - side) <= near)
+            k = np.flatnonzero(at)
+            if k.size and np.any(np.diff(k) * record.dt > apart):
+                out |= at
+    return out
 
 
 def _moving_span(a: np.ndarray, window: int) -> np.ndarray:
@@ -185,11 +209,21 @@ def usable(records: list[Record], min_samples: int = 50) -> list[Segment]:
                   f"|angle| < {LOSS_ANGLE} rad or rested on a stop); fitted up to "
                   f"t = {r.t[max(end - 1, 0)]:.2f} s")  # fmt: skip
             n = end
-        bad = ~(np.all(np.isfinite(r.y[:n]), axis=1) & np.all(np.isfinite(r.u[:n]), axis=1))
+        nonfinite = ~(np.all(np.isfinite(r.y[:n]), axis=1) & np.all(np.isfinite(r.u[:n]), axis=1))
+        bad = nonfinite.copy()
+        contact = stop_contacts(Record(r.name, r.dt, r.t[:n], r.y[:n], r.u[:n]))
+        if contact.any():
+            margin = int(round(STOP_MARGIN / r.dt))
+            near = np.convolve(contact, np.ones(2 * margin + 1), mode="same") > 0
+            _warn(f"record {r.name!r}: the arm reaches the same extreme angle again and again "
+                  f"(a joint stop, {int(contact.sum())} samples, first at "
+                  f"t = {r.t[np.argmax(contact)]:.2f} s); those stretches ± {STOP_MARGIN} s "
+                  f"are left out (the model has no stops)")  # fmt: skip
+            bad |= near
         gaps = np.flatnonzero(np.diff(r.t[:n]) > 1.5 * r.dt) + 1
-        if bad.any():
-            _warn(f"record {r.name!r}: {int(bad.sum())} row(s) with NaN or inf (first at "
-                  f"row {int(np.argmax(bad)) + 2}); fitted around them")  # fmt: skip
+        if nonfinite.any():
+            _warn(f"record {r.name!r}: {int(nonfinite.sum())} row(s) with NaN or inf (first "
+                  f"at row {int(np.argmax(nonfinite)) + 2}); fitted around them")  # fmt: skip
         if gaps.size:
             largest = float(np.max(np.diff(r.t[:n]))) if n > 1 else 0.0
             _warn(f"record {r.name!r}: {gaps.size} gap(s) in t (largest {largest:.3g} s, "

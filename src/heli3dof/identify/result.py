@@ -158,8 +158,10 @@ class Identification:
             "parameters": self.parameters,
             "correlation": {"names": list(self.names), "matrix": self.correlation.tolist()},
             "offsets": {
-                name: {"eps": {"estimate": float(off[0]), "stderr": float(se[0])},
-                       "theta": {"estimate": float(off[1]), "stderr": float(se[1])}}
+                name: {
+                    "eps": {"estimate": float(off[0]), "stderr": float(se[0])},
+                    "theta": {"estimate": float(off[1]), "stderr": float(se[1])},
+                }
                 for name, off, se in zip(o.records, o.offsets, o.offset_stderr, strict=True)
             },  # fmt: skip
             "fit_train": o.fit_train,
@@ -197,7 +199,8 @@ class Identification:
             "# Only ratios are identified (P_eps_J = J_eps/L_a, P_eps_G = G/L_a, P_psi = "
             "J_psi/L_a, P_theta = J_theta/L_h,",
             "# friction per lever arm): the lengths are fixed at L_a, L_w, L_h = "
-            + ", ".join(f"{v:g}" for v in self.lengths) + " m and the masses follow from them.",
+            + ", ".join(f"{v:g}" for v in self.lengths)
+            + " m and the masses follow from them.",
             "# A scenario's plant, or adaptive-lab's prior: --set controller.prior=<this file>",
         ]
         body = ["", "[plant]"]
@@ -230,7 +233,9 @@ class Identification:
             left, right = axes[i]
             for c, r in enumerate(rows):
                 t = data.t[r]
-                left.plot(t, data.y[r, i], color="0.3", lw=1.0, label="measured" if c == 0 else None)
+                left.plot(
+                    t, data.y[r, i], color="0.3", lw=1.0, label="measured" if c == 0 else None
+                )
                 left.plot(t, pred[r, i], color="C1", lw=1.0, ls="--",
                           label="simulated" if c == 0 else None)  # fmt: skip
                 right.plot(t, 1e3 * (data.y[r, i] - pred[r, i]), color="C0", lw=0.6)
