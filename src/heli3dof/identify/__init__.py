@@ -54,7 +54,8 @@ def identify(records, *, model: str = "lab", holdout: float = 0.3, lengths=None,
     from .fit import Options, fit
     from .result import DEFAULT_LENGTHS, Identification
 
-    items = [records] if isinstance(records, str | Path | Record) else list(records)
+    one = isinstance(records, str | Path | Record) or hasattr(records, "table")
+    items = [records] if one else list(records)
     recs = [_record(r, i) for i, r in enumerate(items)]
     if len({r.name for r in recs}) != len(recs):
         recs = [Record(f"{r.name}#{i}", r.dt, r.t, r.y, r.u) for i, r in enumerate(recs)]

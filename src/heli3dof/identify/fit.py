@@ -80,6 +80,8 @@ NEIGHBOUR_NFEV, NEIGHBOUR_CLIPS = 10, 6
 INITIAL_LAG = 0.03
 #: A clip whose residual is this many times the median clip's is left out (a stop, a bump).
 OUTLIER_CLIP = 4.0
+#: ... measured against at least this residual level [rad] (a tenth of an encoder count).
+OUTLIER_FLOOR = 1.5e-4
 #: Bartlett window of the HAC covariance [s].
 HAC_WINDOW = 1.5
 #: Lags of the whiteness test [samples].
@@ -605,11 +607,11 @@ class FitOutcome:
 
 
 def _clips_to_keep(m: Model, z):
-    """Clips whose residual RMS (any axis, in units of that axis's median clip) is below
-    ``OUTLIER_CLIP``; and each clip's worst ratio."""
+    """Clips whose residual RMS (any axis, in units of that axis's median clip or
+    ``OUTLIER_FLOOR``) is below ``OUTLIER_CLIP``; and each clip's worst ratio."""
     res = m.data.y - m.predict(z)
     rms = np.array([np.sqrt(np.mean(res[r] ** 2, axis=0)) for r in m.rows])
-    ratio = np.max(rms / np.maximum(np.median(rms, axis=0), 1e-12), axis=1)
+    ratio = np.max(rms / np.maximum(np.median(rms, axis=0), OUTLIER_FLOOR), axis=1)
     keep = ratio < OUTLIER_CLIP
     if keep.sum() < max(2, keep.size // 2):  # not outliers but a model that does not fit
         keep[:] = True

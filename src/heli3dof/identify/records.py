@@ -76,8 +76,12 @@ def read_record(path, name: str | None = None) -> Record:
     if path.stat().st_size > MAX_RECORD_SIZE:
         raise ConfigError(f"record {str(path)!r} is over {MAX_RECORD_SIZE} bytes")
     cols = _header(path)
-    angles = ANGLES if all(c in cols for c in ANGLES) else EXACT_ANGLES
-    inputs = INPUTS if all(c in cols for c in INPUTS) else FORCES
+    angles = ANGLES
+    if not all(c in cols for c in ANGLES) and any(c in cols for c in EXACT_ANGLES):
+        angles = EXACT_ANGLES
+    inputs = (
+        FORCES if all(c in cols for c in FORCES) and not all(c in cols for c in INPUTS) else INPUTS
+    )
     need = ["t", *angles, *inputs]
     missing = [c for c in need if c not in cols]
     if missing:
@@ -135,7 +139,7 @@ def loss_of_control(record: Record) -> int | None:
     """The first sample of ``record`` after which control was lost (None if it kept it):
     |ε| or |θ| past ``LOSS_ANGLE``, or ε or θ held still for ``HELD_TIME`` (within two
     encoder counts and the noise) at the edge of its recorded range while that axis's input
-    swept more than a quarter of its range (an arm on a stop, the controller winding up).
+    swept more than a tenth of its range (an arm on a stop, the controller winding up).
     The sample where that began."""
     y, u, n = record.y, record.u, record.t.size
     finite = np.all(np.isfinite(y), axis=1)
@@ -156,7 +160,7 @@ def loss_of_control(record: Record) -> int | None:
         lo, hi = np.nanmin(a), np.nanmax(a)
         start = a[: span.size]
         edge = (start <= lo + still) | (start >= hi - still)  # a stop is where the arm went last
-        held = np.flatnonzero((span <= still) & edge & (swing > 0.25 * total) & (total > 0))
+        held = np.flatnonzero((span <= still) & edge & (swing > 0.1 * total) & (total > 0))
         if held.size and (first is None or held[0] < first):
             first = int(held[0])
     return first
