@@ -12,6 +12,8 @@ nav:
   - Tutorial: tutorial.md
   - Reproduction findings: findings.md
   - Gymnasium environments: gym.md
+  - Comparative study: study.md
+  - Running on a rig: rig.md
   - Identifying a rig: identify.md
   - Reference:
       - Scenario files: scenario-reference.md
