@@ -158,6 +158,10 @@ CONTROLLER_DOCS: dict[str, tuple[str, str]] = {
     "dead_zone": ("adaptation dead zone δ", "rad/s"),
     "switching": ("sign(s) or sat(s/Φ)", "-"),
     "model": ("design model / prior: a plant preset", "-"),
+    "prior": (
+        "a plant file as the prior (heli3dof identify's plant.toml; unset: the model's)",
+        "-",
+    ),
     "q": ("LQR state weights [e_ε, e_ψ, θ, ė_ε, ė_ψ, θ̇, ∫e_ε, ∫e_ψ]", "-"),
     "r": ("LQR input weights [δu1, u2]", "1/N²"),
     "rates": ("rates from the sensor stage or the controller's Kalman filter", "-"),
