@@ -6,6 +6,7 @@ held-out validation (``fit``, on the compiled plant of ``replay``) and its resul
 from __future__ import annotations
 
 import contextlib
+import inspect
 import sys
 import types
 import warnings
@@ -91,3 +92,5 @@ class _CallableModule(types.ModuleType):
 
 
 sys.modules[__name__].__class__ = _CallableModule
+#: ``inspect.signature(heli3dof.identify)`` is the function's.
+__signature__ = inspect.signature(identify)
