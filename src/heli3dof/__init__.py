@@ -40,6 +40,7 @@ _LAZY = {
     "to_nlsys": ("interop", "to_nlsys"),
     "animate": ("animation", "animate"),
     "tune_gains": ("tune.tuner", "tune_gains"),
+    "identify": ("identification", "identify"),
     "Scenario": ("scenario.scenario", "Scenario"),
     "HeliParams": ("model.params", "HeliParams"),
     "Reference": ("model.references", "Reference"),
@@ -80,6 +81,7 @@ __all__ = [
     "to_nlsys",
     "animate",
     "tune_gains",
+    "identify",
     "Scenario",
     "HeliParams",
     "Reference",
@@ -136,6 +138,7 @@ if TYPE_CHECKING:  # pragma: no cover - for type checkers and IDEs
     from .controllers.base import Controller, check_controller
     from .controllers.registry import make_controller
     from .errors import ConfigError, Heli3dofError, Heli3dofWarning
+    from .identification import identify
     from .interop import linearize, to_nlsys
     from .model.disturbances import Disturbances, InputTorque, MeasurementOffset, StateJump
     from .model.extensions import PlantExtensions

@@ -311,6 +311,9 @@ def parser() -> argparse.ArgumentParser:
     from .report.study import add_parser as add_study_parser  # the comparative study
 
     add_study_parser(sub)
+    from .identification.commands import add_parsers as identify_parsers
+
+    identify_parsers(sub, {"overrides": overrides})
     return p
 
 
