@@ -82,6 +82,10 @@ def test_prune_keeps_the_most_recently_used(tmp_path):
     left = sorted(p.name for p in tmp_path.iterdir())
     assert left == ["numba-0", "numba-5", "numba-6"]
     assert sorted(p.name for p in removed) == [f"numba-{i}" for i in range(1, 5)]
+    # folders used in the last hour (by processes of other checkouts) stay beyond the count
+    os.utime(folders[5], None)
+    os.utime(folders[6], None)
+    assert jit.prune(folders[0], keep=2) == [] and len(list(tmp_path.iterdir())) == 3
     assert folders[0].stat().st_mtime > 2000
 
 

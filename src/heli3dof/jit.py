@@ -24,6 +24,7 @@ import os
 import re
 import shutil
 import tempfile
+import time
 from pathlib import Path
 
 import numba
@@ -32,8 +33,10 @@ from numba.core import caching
 
 _ROOT = Path(__file__).resolve().parent
 _PRUNED = False
-#: How many cache folders (source versions of the compiled modules) are kept.
-KEEP = 4
+#: How many cache folders (source versions of the compiled modules) are kept, and how long
+#: [s] a folder used by any process is kept whatever their number (a process of another
+#: checkout may still be compiling into it).
+KEEP, RECENT = 8, 3600.0
 _COMPILED = re.compile(r"@njit|njit\(|@overload|register_jitable|prange\(")
 
 
@@ -143,15 +146,17 @@ def prune_stale_caches(keep: int = KEEP) -> None:
     prune(cache_folder(), keep)
 
 
-def prune(current: Path, keep: int) -> list[Path]:
+def prune(current: Path, keep: int, recent: float = RECENT) -> list[Path]:
     """Touch ``current`` and remove the ``numba-*`` folders beside it but the ``keep`` most
-    recently used (``current`` always stays); returns the removed ones."""
+    recently used and those used in the last ``recent`` seconds (``current`` always stays);
+    returns the removed ones."""
     with contextlib.suppress(OSError):
         current.mkdir(parents=True, exist_ok=True)
         os.utime(current)
     others = sorted((f for f in current.parent.glob("numba-*") if f != current), key=_used,
                     reverse=True)  # fmt: skip
-    removed = others[max(keep - 1, 0) :]
+    now = time.time()
+    removed = [f for f in others[max(keep - 1, 0) :] if now - _used(f) > recent]
     for stale in removed:
         shutil.rmtree(stale, ignore_errors=True)
     return removed
