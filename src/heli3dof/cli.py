@@ -11,7 +11,7 @@ import warnings
 from pathlib import Path
 
 from .errors import Heli3dofError, Heli3dofWarning
-from .io import file_stem, jsonable
+from .io import jsonable, out_file, out_folder
 from .sim.checks import DEFAULT, Budget, budget_of
 from .validate import number
 
@@ -66,6 +66,7 @@ def _toml(scenario) -> str | None:
 def _run(args) -> int:
     from .analysis.rows import result_row
 
+    out = out_folder(args.out)
     scenario = _scenario(args)
     if args.dump_toml:
         from .scenario import scenario_toml
@@ -82,32 +83,33 @@ def _run(args) -> int:
     summary = {
         "scenario": scenario.name,
         "controller": scenario.controller.name,
-        **{k: m.pop(k) for k in ("success", "message", "t_fail")},
+        **{k: m.pop(k) for k in ("success", "message", "t_fail", "tracked", "tracking")},
         "sigma_e": m["sigma_e"],
         "sigma_c": m["sigma_c"],
         "sigma_e_axes": {a: m[f"sigma_e_{a}"] for a in ("eps", "psi", "theta")},
         "sigma_c_parts": {a: m[f"sigma_c_{a}"] for a in ("v1", "v2", "u2")},
         "metrics": m,
     }
-    stem = file_stem(scenario.name, scenario.controller.name)
-    if args.out:
-        out = Path(args.out)
+    names = (scenario.name, scenario.controller.name)
+    if out is not None:
         summary["files"] = [
-            str(result.to_csv(out / f"{stem}.csv")),
-            str(result.to_json(out / f"{stem}.json", events, scenario_toml=_toml(scenario))),
-        ]
+            str(result.to_csv(out_file(out, *names, suffix=".csv"))),
+            str(result.to_json(out_file(out, *names, suffix=".json"), events,
+                               scenario_toml=_toml(scenario))),
+        ]  # fmt: skip
     if args.plot:
         from .plots import response_figure, save_png
 
         jumps = [j.time for j in scenario.disturbances.jumps]
         figure = response_figure(result, events=jumps)
-        png = save_png(figure, Path(args.out or ".") / f"{stem}.png")
+        png = save_png(figure, out_file(out or ".", *names, suffix=".png"))
         summary.setdefault("files", []).append(str(png))
     if args.json:
         print(json.dumps(jsonable(summary, inf_as_string=True)))
     else:
-        state = "ok" if result.success else "LOST CONTROL"
-        print(f"{scenario.name} [{scenario.controller.name}] {state}: {result.message}")
+        state = "ok" if summary["success"] else "LOST CONTROL"
+        print(f"{scenario.name} [{scenario.controller.name}] {state}: {summary['message']}; "
+              f"{summary['tracking']}")  # fmt: skip
         print(f"  sigma_e = {m['sigma_e']:.4g}   sigma_c = {m['sigma_c']:.4g}")
         if "actuator_saturated" in result.signals:  # realistic plant or sensors
             print(f"  controller saturated {100 * m['saturation_fraction']:.1f} %   "
@@ -127,9 +129,10 @@ def _compare(args) -> int:
         if args.controllers is None
         else check_names(n.strip() for n in args.controllers.split(",") if n.strip())
     )
+    out = out_folder(args.out)
     scenarios = [resolve(s) for s in (args.scenarios or ["nominal"])]
     comparison = run_comparison(scenarios, names, overrides=args.set or ())
-    files = [str(p) for p in write_comparison(comparison, args.out)] if args.out else []
+    files = [str(p) for p in write_comparison(comparison, out)] if out is not None else []
     if args.json:
         print(json.dumps(jsonable({"rows": comparison.rows, "files": files})))
     else:
@@ -160,7 +163,7 @@ def _animate(args) -> int:
 def _reproduce(args) -> int:
     from .report import reproduce
 
-    path = reproduce(Path(args.out), progress=lambda msg: print(msg, flush=True))
+    path = reproduce(out_folder(args.out), progress=lambda msg: print(msg, flush=True))
     print(f"report: {path}")
     return 0
 
@@ -169,6 +172,7 @@ def _sweep(args) -> int:
     from .api import sweep_spec
     from .errors import ConfigError
 
+    out_folder(args.out)
     spec, spec_text = sweep_spec(args.spec, args.set or ())
     if args.runs is not None:
         spec = spec.with_runs(args.runs)
@@ -195,7 +199,7 @@ def _sweep(args) -> int:
         raise ConfigError("--controller goes with --export-run")
     from .sweep import run_sweep
 
-    out = Path(args.out or Path("sweeps") / Path(args.spec).stem)
+    out = Path(args.out or out_file("sweeps", Path(args.spec).stem))
     try:
         outcome = run_sweep(
             spec, out, resume=args.resume, workers=args.workers, dask=args.dask,

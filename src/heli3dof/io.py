@@ -49,6 +49,27 @@ def file_stem(*names: str) -> str:
     return safe.lstrip(".-")[:120] or "run"
 
 
+def out_file(folder, *names: str, suffix: str = "") -> Path:
+    """The path of a file a command writes into ``folder``, named from ``names`` by
+    ``file_stem`` plus a fixed ``suffix`` (".csv"): always directly inside ``folder``,
+    whatever the names hold (``/``, ``..``, NUL, a leading dot)."""
+    if suffix and not (suffix[0] == "." and suffix[1:].isalnum() and suffix.isascii()):
+        raise ValueError(f"suffix {suffix!r} is not a plain extension such as '.csv'")
+    return Path(folder) / f"{file_stem(*names)}{suffix}"
+
+
+def out_folder(value, flag: str = "--out"):
+    """``value`` of an output option as a Path (None stays None); an empty or blank value is
+    a ConfigError, not silently "no output"."""
+    if value is None:
+        return None
+    if not str(value).strip():
+        from .errors import ConfigError
+
+        raise ConfigError(f"{flag} {str(value)!r} is empty; give a path or leave {flag} out")
+    return Path(value)
+
+
 def jsonable(obj, *, inf_as_string: bool = False):
     """``obj`` with numpy scalars as Python numbers and non-finite floats as None (JSON);
     with ``inf_as_string``, ±inf as the strings "inf" and "-inf" (NaN stays None)."""

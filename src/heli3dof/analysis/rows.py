@@ -12,20 +12,51 @@ import numpy as np
 from ..sim.metrics import METRIC_NAMES
 
 
+AXES = ("eps", "psi", "theta")
+
+
 def result_row(result, events=(), tol: float = 0.02) -> dict:
-    """success, message, t_fail [s or None], the metrics and ``sigma_e_eps_psi``."""
+    """success, message, t_fail [s or None], ``tracked`` and ``tracking`` (``tracking``), the
+    metrics and ``sigma_e_eps_psi``. A run whose σ_e or σ_c is not finite (NaN recorded
+    signals) is never a success, whatever its status."""
     m = result.metrics(events, tol)
     m["sigma_e_eps_psi"] = m["sigma_e_eps"] + m["sigma_e_psi"]
-    return {"success": result.success, "message": result.message, "t_fail": result.t_fail, **m}
+    success, message = result.success, result.message
+    if success and not (np.isfinite(m["sigma_e"]) and np.isfinite(m["sigma_c"])):
+        success, message = False, f"{message}, but sigma_e or sigma_c is not finite"
+    tracked, how = tracking(m, success, tol)
+    return {"success": success, "message": message, "t_fail": result.t_fail,
+            "tracked": tracked, "tracking": how, **m}  # fmt: skip
+
+
+def tracking(m: dict, success: bool, tol: float = 0.02) -> tuple[bool, str]:
+    """Whether a run tracked, and why: it kept control and, after every reference step and
+    state jump (``Scenario.events``), each error (ε, ψ and θ − θ*) came back within ``tol``
+    [rad] and stayed there until the next event and the end (``settling_<axis>`` finite)."""
+    if not success:
+        return False, "did not track: lost control"
+    late = [a for a in AXES if not np.isfinite(m[f"settling_{a}"])]
+    if late:
+        return False, (f"did not track: the {'/'.join(late)} error does not settle within "
+                       f"{tol:g} rad after every step")  # fmt: skip
+    return True, f"tracked: every error settles within {tol:g} rad after each step"
 
 
 def batch_columns(batch) -> dict[str, np.ndarray]:
     """success, message, t_fail [s, NaN if kept], σ_e, σ_c and ``METRIC_NAMES`` per run."""
     m = batch.metrics
     col = {name: m[:, i] for i, name in enumerate(METRIC_NAMES)}
+    finite = np.isfinite(col["sigma_e_eps"] + col["sigma_e_psi"] + col["sigma_e_theta"])
+    finite &= np.isfinite(col["sigma_c_v1"] + col["sigma_c_v2"] + col["sigma_c_u2"])
     return {
-        "success": batch.success,
-        "message": np.array(batch.messages(), dtype=object),
+        "success": batch.success & finite,  # a NaN σ_e is never a success
+        "message": np.array(
+            [
+                t if ok else f"{t}, but sigma_e or sigma_c is not finite"
+                for t, ok in zip(batch.messages(), finite | ~batch.success, strict=True)
+            ],
+            dtype=object,
+        ),
         "t_fail": np.where(batch.success, np.nan, batch.samples * batch.dt),
         "sigma_e": col["sigma_e_eps"] + col["sigma_e_psi"] + col["sigma_e_theta"],
         "sigma_c": col["sigma_c_v1"] + col["sigma_c_v2"] + col["sigma_c_u2"],

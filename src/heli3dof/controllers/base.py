@@ -133,6 +133,12 @@ def check_step(controller, output, k: int) -> tuple[float, float, Any, np.ndarra
             f"{where} returned {signals.size} signals for {expected} signal_names "
             f"{tuple(controller.signal_names)}"
         )
+    if np.isfinite(u).all() and not np.isfinite(signals[:4]).all():
+        bad = [n for n, v in zip(COMMON_SIGNALS, signals[:4], strict=False) if not np.isfinite(v)]
+        raise ConfigError(
+            f"{where} recorded non-finite {', '.join(bad)} ({signals[:4].tolist()}) with a "
+            f"finite u: v1, v2, theta_star and saturated must be finite (the metrics read them)"
+        )
     return float(u[0]), float(u[1]), state, signals
 
 

@@ -11,7 +11,7 @@ from pathlib import Path
 
 from ..analysis.rows import result_row
 from ..controllers import make_controller
-from ..io import atomic_write
+from ..io import atomic_write, out_file
 from ..scenario import Scenario
 from ..sim.result import SimResult
 
@@ -66,14 +66,18 @@ def run_comparison(
     from ..scenario.paths import override
     from .realism import versus_ideal
 
-    results, rows = {}, []
+    results, rows, seen = {}, [], {}
     for scenario in scenarios:
         realistic = scenario.extensions.active or scenario.sensors.active
+        title = None
         for name in controllers:
             controller = make_controller(name, base=scenario.controller)
             run = dataclasses.replace(scenario, controller=controller)
             if overrides:
                 run = override(run, overrides)
+            if title is None:  # a scenario named twice (or renamed alike) keeps both rows
+                seen[run.name] = seen.get(run.name, 0) + 1
+                title = run.name + ("" if seen[run.name] == 1 else f" ({seen[run.name]})")
             label = run.controller.name if is_user_controller(name) else name
             result = run.run()
             m = result_row(result, run.events())
@@ -81,9 +85,9 @@ def run_comparison(
             if realistic:
                 m |= versus_ideal(run, m["sigma_e"])
             gains = "defaults" if run.controller == make_controller(name) else "scenario"
-            row = {"scenario": scenario.name, "controller": label, "gains": gains}
+            row = {"scenario": title, "controller": label, "gains": gains}
             row |= {k: m[k] for k in COLUMNS if k in m}
-            results[(scenario.name, label)] = result
+            results[(title, label)] = result
             rows.append(row)
     return Comparison(results, rows)
 
@@ -133,7 +137,8 @@ def write_comparison(comparison: Comparison, out_dir, *, figures: bool = True) -
         for scenario, results in comparison.by_scenario().items():
             paths.append(
                 save_png(
-                    comparison_figure(results, title=scenario), out / f"compare_{scenario}.png"
+                    comparison_figure(results, title=scenario),
+                    out_file(out, f"compare_{scenario}", suffix=".png"),
                 )
             )
     return paths

@@ -112,7 +112,7 @@ def prepare_chunk(spec: SweepSpec, start: int, stop: int) -> Prepared:
     """Draw and build runs [start, stop) for every controller (plain Python, no engine)."""
     d = draws(spec, np.arange(start, stop))
     n, m = d.run.size, len(spec.controllers)
-    scenarios = build_scenarios(spec, values(spec, d))
+    scenarios = build_scenarios(spec, values(spec, d), n)
     out: dict = {c: None for c in columns(spec)}
     out["run"] = np.repeat(d.run, m)
     out["controller"] = np.tile(np.array(spec.controllers, dtype=object), n)
@@ -170,11 +170,13 @@ def execute_chunk(prepared: Prepared, parallel: bool = True) -> dict:
 
 def _python_columns(runs: list) -> dict[str, np.ndarray]:
     """``batch_columns`` of scenarios run one by one (a user controller)."""
+    from ..analysis.rows import result_row
+
     results = [s.run() for s in runs]
-    metrics = [r.metrics() for r in results]
+    metrics = [result_row(r) for r in results]  # a NaN σ_e is never a success
     return {
-        "success": np.array([r.success for r in results], bool),
-        "message": np.array([r.message for r in results], dtype=object),
+        "success": np.array([m["success"] for m in metrics], bool),
+        "message": np.array([m["message"] for m in metrics], dtype=object),
         "t_fail": np.array([np.nan if r.t_fail is None else r.t_fail for r in results]),
         **{k: np.array([m[k] for m in metrics]) for k in ("sigma_e", "sigma_c", *METRIC_NAMES)},
     }

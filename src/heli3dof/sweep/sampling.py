@@ -79,10 +79,10 @@ def _items(spec: SweepSpec, vals: dict[str, np.ndarray], k: int, controller: boo
     ]
 
 
-def build_scenarios(spec: SweepSpec, vals: dict[str, np.ndarray]) -> list[Scenario | str]:
-    """Per run, the base scenario with the run's non-controller values (its controller is
-    the base's), or the ConfigError message when the values are invalid."""
-    n = len(next(iter(vals.values()))) if vals else 0
+def build_scenarios(spec: SweepSpec, vals: dict[str, np.ndarray], n: int) -> list[Scenario | str]:
+    """Per run (``n`` of them), the base scenario with the run's non-controller values (its
+    controller is the base's), or the ConfigError message when the values are invalid; a
+    sweep of controller gains only has no such values: the base scenario ``n`` times."""
     out: list = []
     for k in range(n):
         try:
@@ -113,7 +113,7 @@ def run_scenario(spec: SweepSpec, run: int, controller: str) -> Scenario:
                           f"{list(spec.controllers)}")  # fmt: skip
     d = draws(spec, [run])
     vals = values(spec, d, controller)
-    scenario = build_scenarios(spec, vals)[0]
+    scenario = build_scenarios(spec, vals, 1)[0]
     ctrl = build_controllers(spec, controller, vals, 1)[0]
     for built in (scenario, ctrl):
         if isinstance(built, str):
