@@ -79,10 +79,13 @@ def _overridden(s: Scenario, overrides: Mapping[str, Any]) -> Scenario:
     fields = {f.name for f in dataclasses.fields(s)}
     objects, paths = {}, {}
     for key, value in overrides.items():
+        current = getattr(s, key, None) if key in fields else None
         if key == "mass_factor":
             paths["plant.mass_factor"] = value
-        elif key in fields and (dataclasses.is_dataclass(value) or key == "controller"):
-            objects[key] = value  # a whole object: its class validated it
+        elif key == "controller":
+            objects[key] = _controller_object(value, s)
+        elif dataclasses.is_dataclass(current):
+            objects[key] = _object_of(key, value, type(current))
         elif "." in key or "[" in key or key in fields:
             paths[key] = value
         else:
@@ -93,6 +96,29 @@ def _overridden(s: Scenario, overrides: Mapping[str, Any]) -> Scenario:
     if objects:
         s = dataclasses.replace(s, **objects)
     return override(s, paths) if paths else s
+
+
+def _object_of(key: str, value, cls: type):
+    """``value`` for the scenario field ``key`` that holds a ``cls`` (validated by ``cls``)."""
+    if isinstance(value, cls):
+        return value
+    name = cls.__name__
+    if isinstance(value, type):
+        got = f"the class {value.__qualname__}; give an instance ({value.__qualname__}(...))"
+    else:
+        got = f"{type(value).__name__} {value!r:.60}"
+    raise ConfigError(f"{key} must be a {name}, got {got}; or set one of its fields by a dotted "
+                      f"path, e.g. **{{'{key}.<field>': value}}")  # fmt: skip
+
+
+def _controller_object(value, s: Scenario):
+    from .controllers import make_controller
+    from .controllers.base import check_controller
+
+    if isinstance(value, str):
+        return make_controller(value, base=s.controller)
+    check_controller(value)
+    return value
 
 
 def run(

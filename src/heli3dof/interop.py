@@ -20,6 +20,7 @@ the operating point (``sys.operating_point``).
 from __future__ import annotations
 
 import math
+import numbers
 
 import numpy as np
 
@@ -39,7 +40,7 @@ def _control():
 
 
 def _inputs(inputs: str) -> tuple[str, ...]:
-    if inputs not in INPUTS:
+    if not isinstance(inputs, str) or inputs not in INPUTS:
         raise ConfigError(f"inputs {inputs!r} is not valid; valid: {list(INPUTS)}")
     return INPUTS[inputs]
 
@@ -115,6 +116,57 @@ def jacobians(x, u, plant: HeliParams, inputs: str = "forces") -> tuple[np.ndarr
     return a, b
 
 
+def _plant(plant) -> HeliParams:
+    """``plant`` (None: Table 1) checked to be a ``HeliParams`` whose dynamics are finite."""
+    if plant is None:
+        return HeliParams()
+    if not isinstance(plant, HeliParams):
+        got = f"the class {plant.__qualname__}" if isinstance(plant, type) else repr(plant)
+        raise ConfigError(f"plant must be a HeliParams (HeliParams(), quanser_params(), a "
+                          f"scenario's .plant), got {got:.80}")  # fmt: skip
+    from .sim.checks import plant_values
+
+    plant_values(plant)
+    return plant
+
+
+def _operating_point(at, plant, inputs: str, names) -> tuple[np.ndarray, np.ndarray]:
+    """(x0, u0) of ``at`` (``linearize``), checked finite; a warning if it is not an
+    equilibrium (the linear model then drops the drift dx/dt there)."""
+    valid = "'hover', a roll angle in (-pi/2, pi/2) rad, or a pair (x (6,), u)"
+    if isinstance(at, str) and at == "hover":
+        return hover_point(plant, inputs)
+    if isinstance(at, numbers.Real) and not isinstance(at, bool):
+        if not abs(at) < math.pi / 2:
+            raise ConfigError(f"at = {at!r}: the arm hovers only at a roll angle in "
+                              f"(-pi/2, pi/2) rad")  # fmt: skip
+        return hover_point(plant, inputs, float(at))
+    if not isinstance(at, list | tuple) or len(at) != 2:
+        raise ConfigError(f"at must be {valid}, got {at!r:.80}")
+    try:
+        x0, u0 = (np.asarray(v, float).reshape(-1) for v in at)
+    except (TypeError, ValueError):
+        raise ConfigError(f"at = (x, u) must hold numbers, got {at!r:.80}") from None
+    if x0.size != 6 or u0.size != len(names):
+        raise ConfigError(f"at = (x, u) needs x of 6 and u of {len(names)} values "
+                          f"({', '.join(names)}), got {x0.size} and {u0.size}")  # fmt: skip
+    if not (np.isfinite(x0).all() and np.isfinite(u0).all()):
+        raise ConfigError(f"at = (x, u) must be finite, got x = {x0.tolist()}, u = {u0.tolist()}")
+    if inputs == "virtual" or abs(math.cos(x0[0])) > 1e-12:
+        drift = dynamics(x0, u0, plant, inputs)
+        if np.max(np.abs(drift)) > 1e-9:
+            import warnings
+
+            from .errors import Heli3dofWarning
+
+            warnings.warn(
+                f"linearize: the operating point is not an equilibrium (dx/dt = "
+                f"{np.round(drift, 6).tolist()}); the linear model describes deviations "
+                f"from it and drops that drift", Heli3dofWarning, stacklevel=3,
+            )  # fmt: skip
+    return x0, u0
+
+
 def linearize(plant: HeliParams | None = None, at="hover", inputs: str = "forces", *,
               name: str = "heli3dof"):  # fmt: skip
     """Eq. 1 linearised as a ``control.StateSpace`` with named states (``STATES``), inputs
@@ -124,18 +176,9 @@ def linearize(plant: HeliParams | None = None, at="hover", inputs: str = "forces
     at, or a pair (x (6,), u) of any operating point. States and inputs are deviations from
     it; ``sys.operating_point`` = {"x": x0, "u": u0}."""
     control = _control()
-    plant = HeliParams() if plant is None else plant
+    plant = _plant(plant)
     names = _inputs(inputs)
-    if isinstance(at, str):
-        if at != "hover":
-            raise ConfigError(f"at must be 'hover', a roll angle or (x, u), got {at!r}")
-        x0, u0 = hover_point(plant, inputs)
-    elif isinstance(at, int | float):
-        x0, u0 = hover_point(plant, inputs, float(at))
-    else:
-        x0, u0 = (np.asarray(v, float).reshape(-1) for v in at)
-        if x0.size != 6 or u0.size != len(names):
-            raise ConfigError(f"at = (x, u) needs x of 6 and u of {len(names)} values")
+    x0, u0 = _operating_point(at, plant, inputs, names)
     a, b = jacobians(x0, u0, plant, inputs)
     sys = control.ss(a, b, np.eye(6), np.zeros((6, len(names))), states=list(STATES),
                      inputs=list(names), outputs=list(STATES), name=name)  # fmt: skip
@@ -149,7 +192,7 @@ def to_nlsys(plant: HeliParams | None = None, inputs: str = "forces", *, name: s
     python-control's simulation, linearisation and design tools. ``params`` may hold a
     ``plant`` (a ``HeliParams``) to simulate another plant."""
     control = _control()
-    plant = HeliParams() if plant is None else plant
+    plant = _plant(plant)
     names = _inputs(inputs)
 
     def updfcn(t, x, u, params):

@@ -11,7 +11,6 @@ import numpy as np
 
 from ..sim.metrics import METRIC_NAMES
 
-
 AXES = ("eps", "psi", "theta")
 
 

@@ -69,6 +69,9 @@ def check_controller(obj, *, step: bool = False, dt: float = 0.01) -> None:
     Gymnasium's environment checker does; and warn (``Heli3dofWarning``) when ``obj`` is
     not a dataclass (its configuration then cannot be shown, dumped or swept).
     """
+    if isinstance(obj, type):
+        raise ConfigError(f"controller {obj.__qualname__!r} is a class; give an instance "
+                          f"({obj.__qualname__}(...)) or its name")  # fmt: skip
     problems = []
     name = getattr(obj, "name", None)
     if not isinstance(name, str) or not name:
@@ -99,18 +102,47 @@ def check_controller(obj, *, step: bool = False, dt: float = 0.01) -> None:
             Heli3dofWarning,
             stacklevel=2,
         )
-    try:
-        state = obj.init(dt)
-        output = obj.step(0.0, np.zeros(6), np.zeros(6), state)
-    except ConfigError:
-        raise
-    except Exception as exc:
-        raise ConfigError(
-            f"controller {obj.name!r} raised {type(exc).__name__} at init/step: {exc}"
-        ) from None
+    state = call_user(obj, f"init(dt={dt:g})", obj.init, dt)
+    output = call_user(obj, "step at hover", obj.step, 0.0, np.zeros(6), np.zeros(6), state)
     u1, u2, _, values = check_step(obj, output, 0)
     if not (math.isfinite(u1) and math.isfinite(u2) and np.all(np.isfinite(values))):
         raise ConfigError(f"controller {obj.name!r} step() at hover returned non-finite values")
+
+
+def call_user(controller, what: str, func, *args):
+    """``func(*args)`` of a controller: an exception it raises (``sys.exit`` included, not
+    Ctrl-C) becomes one ConfigError naming the controller, the call ``what`` and the error."""
+    try:
+        return func(*args)
+    except (ConfigError, KeyboardInterrupt):
+        raise
+    except (Exception, SystemExit) as exc:
+        label = getattr(controller, "name", None) or type(controller).__qualname__
+        raise ConfigError(
+            f"controller {label!r} raised {type(exc).__name__} in {what}: {exc}"
+        ) from None
+
+
+class Guarded:
+    """A controller whose ``init`` and ``step`` report an exception as ``call_user`` does
+    (the engine's Python loop runs every plain-Python controller through one)."""
+
+    def __init__(self, controller):
+        self.controller = controller
+        self.name, self.signal_names = controller.name, controller.signal_names
+
+    def init(self, dt):
+        return call_user(self.controller, f"init(dt={dt:g})", self.controller.init, dt)
+
+    def step(self, t, y, ref, state):
+        return call_user(self.controller, f"step at t = {t:.4g} s", self.controller.step, t, y,
+                         ref, state)  # fmt: skip
+
+
+def has_kernel(controller) -> bool:
+    """Whether ``controller`` runs in the compiled loop: its class defines a method
+    ``kernel(dt)`` (a dataclass field named ``kernel`` is configuration, not that method)."""
+    return callable(getattr(type(controller), "kernel", None))
 
 
 def check_step(controller, output, k: int) -> tuple[float, float, Any, np.ndarray]:

@@ -14,6 +14,7 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import importlib
+import inspect
 import re
 import sys
 from pathlib import Path
@@ -121,13 +122,31 @@ def controller_class(spec: str, search=()) -> type:
             raise ConfigError(
                 f"controller {spec!r}: cannot import {module_name!r} ({exc}); searched {where}"
             ) from None
+        except KeyboardInterrupt:
+            raise
+        except (Exception, SystemExit) as exc:  # a SyntaxError, a module that raises or exits
+            raise ConfigError(
+                f"controller {spec!r}: importing {module_name!r} raised {_describe(exc)}"
+            ) from None
     for part in qualname.split("."):
         if not hasattr(obj, part):
             raise ConfigError(f"controller {spec!r}: module {module_name!r} has no {qualname!r}")
         obj = getattr(obj, part)
-    if not callable(obj):
-        raise ConfigError(f"controller {spec!r}: {qualname!r} is not a class")
+    if not isinstance(obj, type):
+        raise ConfigError(
+            f"controller {spec!r}: {qualname!r} is a {type(obj).__name__}, not a class; name "
+            f"a class whose instances follow the controller protocol"
+        )
     return obj
+
+
+def _describe(exc: BaseException) -> str:
+    """``Type: message`` of an exception (a SyntaxError with its file and line; sys.exit)."""
+    if isinstance(exc, SyntaxError):
+        return f"SyntaxError: {exc.msg} ({exc.filename}, line {exc.lineno})"
+    if isinstance(exc, SystemExit):
+        return f"SystemExit (it called sys.exit({exc.code!r}))"
+    return f"{type(exc).__name__}: {exc}"
 
 
 def class_spec(controller) -> str:
@@ -146,13 +165,22 @@ def _user_controller(spec: str, base, search, gains: dict):
     gains = {k: _tuples(v) for k, v in gains.items()}
     if isinstance(base, cls) and not gains:
         return base
-    if isinstance(base, cls) and dataclasses.is_dataclass(base):
-        controller = dataclasses.replace(base, **gains)
-    else:
-        try:
-            controller = cls(**gains)
-        except TypeError as exc:
-            raise ConfigError(f"controller {spec!r}: {exc}") from None
+    try:  # an unknown gain, checked before the class's own code runs
+        inspect.signature(cls).bind_partial(**gains)
+    except TypeError as exc:
+        raise ConfigError(f"controller {spec!r}: {exc} (gains given: {sorted(gains)})") from None
+    except ValueError:  # no signature to check: the call says
+        pass
+    start = base if isinstance(base, cls) and dataclasses.is_dataclass(base) else None
+    try:
+        controller = cls(**gains) if start is None else dataclasses.replace(start, **gains)
+    except KeyboardInterrupt:
+        raise
+    except ConfigError as exc:
+        raise ConfigError(f"controller {spec!r}: {exc}") from None
+    except (Exception, SystemExit) as exc:
+        raise ConfigError(f"controller {spec!r} raised {_describe(exc)} in "
+                          f"{cls.__qualname__}(...)") from None  # fmt: skip
     check_controller(controller)
     return controller
 

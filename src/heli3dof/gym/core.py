@@ -25,7 +25,7 @@ import numpy as np
 
 from ..controllers import make_controller
 from ..controllers.autopilot import AUTOPILOT, MEMORY
-from ..controllers.base import AutopilotController
+from ..controllers.base import AutopilotController, has_kernel
 from ..controllers.dispatch import check_kind
 from ..controllers.pid import PIDController
 from ..errors import ConfigError
@@ -98,7 +98,7 @@ def _controller(value, scenario: Scenario):
         return scenario.controller
     if isinstance(value, str):
         return make_controller(value)
-    if not hasattr(value, "kernel"):
+    if isinstance(value, type) or not has_kernel(value):
         raise ConfigError(f"controller must be a built-in controller (a name or a configured "
                           f"one), got {value!r}")  # fmt: skip
     return value

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 import re
+import typing
 
 from ..errors import ConfigError
 from ..model.disturbances import STATE_AXES
@@ -211,10 +212,16 @@ def override(scenario: Scenario, overrides) -> Scenario:
             raise ConfigError(f"--set {path!r}: unknown root {head!r}; valid: {valid}")
         steps = parse_path(path) if head in ROOTS else _top_steps(path, head)
         current = _leaf(scenario, steps, path)
-        if dataclasses.is_dataclass(current) or (
-            isinstance(current, tuple) and any(dataclasses.is_dataclass(c) for c in current)
+        if (
+            dataclasses.is_dataclass(current)
+            or (isinstance(current, tuple) and any(dataclasses.is_dataclass(c) for c in current))
+            or _holds_tables(_leaf(scenario, steps[:-1], path), steps[-1])
         ):
-            raise ConfigError(f"--set {path!r} names a whole table; set one of its fields")
+            raise ConfigError(
+                f"--set {path!r} names a whole table or a list of tables, got {value!r}; set "
+                f"one field of an item (e.g. disturbances.jumps[0].value=0.5, "
+                f"reference.psi[0].levels[1]=-0.2), or write the tables in a scenario file"
+            )
         if isinstance(value, dict):
             raise ConfigError(f"--set {path!r}: a value must not be a table, got {value!r}")
         if steps[0] in TOP_CHECKS and len(steps) == 1:
@@ -222,11 +229,31 @@ def override(scenario: Scenario, overrides) -> Scenario:
         changes.append((steps, _as_field(value, current)))
     try:
         out = apply_scenario(scenario, changes)
-    except TypeError as exc:
-        raise ConfigError(f"--set: {exc}") from None
+    except (TypeError, AttributeError) as exc:
+        raise ConfigError(f"--set {' '.join(p for p, _ in items)}: {exc}") from None
     if any(s[0] == "x0" for s, _ in changes):
         out = dataclasses.replace(out, x0=TOP_CHECKS["x0"](list(out.x0), "x0"))
     return out
+
+
+def _holds_tables(owner, name) -> bool:
+    """Whether field ``name`` of the dataclass ``owner`` is declared to hold dataclasses (a
+    tuple of jumps, torques, offsets or reference parts), even when it is empty now."""
+    if not isinstance(name, str) or not dataclasses.is_dataclass(owner):
+        return False
+    try:
+        hint = typing.get_type_hints(type(owner)).get(name)
+    except Exception:  # an annotation that does not resolve: judge by the value only
+        return False
+    todo, seen = [hint], set()
+    while todo:
+        t = todo.pop()
+        if isinstance(t, type) and dataclasses.is_dataclass(t):
+            return True
+        if id(t) not in seen:
+            seen.add(id(t))
+            todo.extend(a for a in typing.get_args(t) if a is not Ellipsis)
+    return False
 
 
 def _top_steps(path: str, head: str) -> tuple:

@@ -12,18 +12,29 @@
   make RK4 inaccurate or unstable (stable only for h/τ < 2.785), and the run would look like
   a controller losing control. The error names the substeps that resolve it.
 
+- Representable: the plant's derived quantities (G, the accelerations per unit input) and
+  the reference table are finite; a reference's step filter ω_n is below the Nyquist
+  frequency; its steps × samples stay within ``MAX_REFERENCE_WORK``.
+- Memory: the budget is also capped by what this machine can give (its physical memory and
+  the process's address-space limit), so a raised ``--max-memory`` still fails cleanly.
+
 Each failure is a ``ConfigError`` naming the value and what would be valid.
 """
 
 from __future__ import annotations
 
+import contextlib
+import dataclasses
 import math
+import os
 import warnings
-from contextlib import contextmanager
 from dataclasses import dataclass
 
+import numpy as np
+
 from ..errors import ConfigError, Heli3dofWarning
-from ..model.references import Sine
+from ..model.params import VECTOR as PLANT_VECTOR
+from ..model.references import Sine, Steps
 from ..validate import integer, number
 
 
@@ -52,7 +63,7 @@ def set_budget(value: Budget) -> None:
     _budget = value
 
 
-@contextmanager
+@contextlib.contextmanager
 def budget_of(value: Budget):
     """Run a block under ``value`` (then restore the previous budget)."""
     before = budget()
@@ -88,6 +99,37 @@ def substeps(value) -> int:
     return value
 
 
+#: Most (reference steps × samples) one run's reference table may cost to sample.
+MAX_REFERENCE_WORK = 2e8
+
+
+def available_memory() -> float:
+    """Bytes this process can still allocate, at most: the smaller of the machine's available
+    memory (``MemAvailable``, else its physical memory) and what the address-space limit
+    (``RLIMIT_AS``) leaves beyond the process's current size; inf where neither is known."""
+    limits = []
+    with contextlib.suppress(OSError, ValueError, IndexError):
+        with open("/proc/meminfo") as fh:
+            info = dict(line.split(":", 1) for line in fh)
+        limits.append(float(info["MemAvailable"].split()[0]) * 1024)
+    if not limits:
+        with contextlib.suppress(AttributeError, ValueError, OSError):
+            limits.append(float(os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")))
+    with contextlib.suppress(ImportError, ValueError, OSError):
+        import resource
+
+        soft = resource.getrlimit(resource.RLIMIT_AS)[0]
+        if soft != resource.RLIM_INFINITY and soft > 0:
+            size = 0.0
+            with (
+                contextlib.suppress(OSError, ValueError, IndexError),
+                open("/proc/self/statm") as fh,
+            ):
+                size = float(fh.read().split()[0]) * os.sysconf("SC_PAGE_SIZE")
+            limits.append(max(0.0, soft - size))
+    return min(limits) if limits else math.inf
+
+
 def work(runs: int, n: int, substeps: int, bytes_per_run: float) -> None:
     """Refuse an engine call of ``runs`` runs whose RK4 steps or memory exceed the budget."""
     steps = float(runs) * n * substeps
@@ -101,6 +143,61 @@ def work(runs: int, n: int, substeps: int, bytes_per_run: float) -> None:
         raise ConfigError(
             f"the run(s) would hold {memory / 2**30:.3g} GiB of series and tables, beyond the "
             f"budget of {_budget.max_memory / 2**30:.3g} GiB (raise it with --max-memory)"
+        )
+    machine = available_memory()
+    if memory > 0.8 * machine:
+        raise ConfigError(
+            f"the run(s) would hold {memory / 2**30:.3g} GiB of series and tables, more than "
+            f"this machine can give now ({0.8 * machine / 2**30:.3g} GiB: 80 % of its available "
+            f"memory or address space); shorten the run, lower fs or run fewer at once"
+        )
+
+
+def plant_values(plant) -> None:
+    """The plant's derived quantities (G [N m], hover thrust [N], the accelerations per unit
+    input of ``params.VECTOR``) finite: else the plant cannot be represented."""
+    with np.errstate(all="ignore"):
+        derived = {"G": plant.G, "hover_thrust": plant.hover_thrust}
+        derived |= dict(zip(PLANT_VECTOR.names, plant.vector().tolist(), strict=False))
+    bad = {k: v for k, v in derived.items() if not math.isfinite(v)}
+    if bad:
+        fields = ", ".join(f"{f.name}={getattr(plant, f.name):g}" for f in
+                           dataclasses.fields(plant))  # fmt: skip
+        raise ConfigError(
+            f"the plant ({fields}) cannot be represented: "
+            + ", ".join(f"{k} = {v}" for k, v in bad.items())
+            + "; give values whose products and ratios stay finite"
+        )
+
+
+def reference_values(reference, fs: float, n: int) -> None:
+    """Step filters below Nyquist, and the cost of sampling the reference bounded."""
+    nyquist = math.pi * fs
+    steps = 0
+    for axis in ("eps", "psi"):
+        for i, part in enumerate(getattr(reference, axis, ())):
+            if isinstance(part, Steps):
+                steps += len(part.times)
+                if part.omega_n >= nyquist:
+                    raise ConfigError(
+                        f"reference.{axis}[{i}].omega_n {part.omega_n:g} rad/s is at or above "
+                        f"the Nyquist frequency of fs = {fs:g} Hz ({nyquist:.4g} rad/s)"
+                    )
+    if float(steps) * n > MAX_REFERENCE_WORK:
+        raise ConfigError(
+            f"the reference has {steps} steps over {n} samples ({float(steps) * n:.3g} "
+            f"step-samples), beyond the budget of {MAX_REFERENCE_WORK:.3g}; use fewer steps"
+        )
+
+
+def reference_table(table, reference) -> None:
+    """A sampled reference (n, 6) finite: else the reference cannot be represented."""
+    if not np.isfinite(table).all():
+        columns = ("eps*", "psi*", "deps*", "dpsi*", "ddeps*", "ddpsi*")
+        bad = [c for c, ok in zip(columns, np.isfinite(table).all(axis=0), strict=True) if not ok]
+        raise ConfigError(
+            f"the reference {reference!r:.120} gives non-finite {', '.join(bad)}; give "
+            f"amplitudes, frequencies and levels whose values and derivatives stay finite"
         )
 
 
@@ -125,6 +222,8 @@ def run_inputs(duration, fs, n, steps, reference, disturbances, extensions, sens
                     f"disturbances.{kind}[{i}].{attr} {getattr(item, attr):g} s is after the end "
                     f"of the run ({duration:g} s): it never acts", Heli3dofWarning, stacklevel=3,
                 )  # fmt: skip
+    reference_values(reference, fs, n)
+    plant_values(plant)
     if sensors.delay >= n:
         raise ConfigError(
             f"sensors.delay {sensors.delay} samples is as long as the run ({n} samples)"

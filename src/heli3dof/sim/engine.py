@@ -17,7 +17,7 @@ from functools import lru_cache
 import numba
 import numpy as np
 
-from ..controllers.base import check_controller
+from ..controllers.base import Guarded, check_controller, has_kernel
 from ..controllers.dispatch import check_kind
 from ..errors import ConfigError
 from ..jit import prune_stale_caches
@@ -147,13 +147,15 @@ def simulate(
     checks.run_inputs(duration, fs, n, substeps, reference, disturbances, extensions, sensors,
                       plant)  # fmt: skip
     columns = 6 + 2 + len(controller.signal_names) + AUX_SIZE + 6 + 3
-    checks.work(1, n, substeps, 8.0 * (n * columns + 6 * (sensors.delay + 1)))
+    # the series, and as much again for the copies that metrics, tables and CSVs make
+    checks.work(1, n, substeps, 8.0 * (2 * n * columns + 6 * (sensors.delay + 1)))
     dt = 1.0 / fs
     x0 = _check_x0(x0)
     seed = integer(seed, "seed")
     prune_stale_caches()
     t = np.arange(n) * dt
     ref = _reference_table(reference, n, dt)
+    checks.reference_table(ref, reference)
     record = Record(
         np.zeros((n, 6)),
         np.zeros((n, 2)),
@@ -166,14 +168,14 @@ def simulate(
         Sensing(sensors.vector(dt), sensors.noise(n, seed)),
         Timing(dt, substeps, limits.vector(dt)), record,
     )  # fmt: skip
-    if hasattr(controller, "kernel") and not python:
+    if has_kernel(controller) and not python:
         kind, cp, cs = controller.kernel(dt)
         control = Control(check_kind(kind), cp, cs.copy())
         status, k_end = kernels.loop_for(control.kind, extensions.active)(
             args[0], control, *args[1:]
         )
     else:
-        status, k_end = kernels.python_loop(controller, *args)
+        status, k_end = kernels.python_loop(Guarded(controller), *args)
     status = Status(status)
     signals = {name: record.signals[:k_end, i] for i, name in enumerate(controller.signal_names)}
     if extensions.active or sensors.active:
@@ -320,6 +322,13 @@ def simulate_batch(
     give the same results bit for bit.
     """
     choice(method, "simulate_batch method", METHODS)
+    if not has_kernel(controller):
+        check_controller(controller)
+        raise ConfigError(
+            f"simulate_batch runs built-in controllers (compiled kernels); {controller.name!r} "
+            f"is a plain-Python controller: run it with simulate(), one run at a time, or in "
+            f"a sweep (heli3dof.sweep), which does that for it"
+        )
     n, substeps = checks.samples(duration, fs), checks.substeps(substeps)
     dt = 1.0 / fs
     prune_stale_caches()
@@ -367,6 +376,8 @@ def simulate_batch(
     checks.work(N, n, substeps, 8.0 * per_run)
     P = np.array([p.vector() for p in plants], float)
     refs = np.array([_reference_table(r, n, dt) for r in references])
+    for r, table in zip(references, refs, strict=True):
+        checks.reference_table(table, r)
     jumps, torques, offsets = _encode_disturbances(disturbances, dt)
     ext = np.array([e.vector() for e in extensions])
     sens = np.array([s.vector(dt) for s in sensors])

@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..analysis.rows import batch_columns
+from ..controllers.base import has_kernel
 from ..sim.engine import simulate_batch
 from ..sim.metrics import METRIC_NAMES
 from .sampling import build_controllers, build_scenarios, draws, values
@@ -136,7 +137,7 @@ def prepare_chunk(spec: SweepSpec, start: int, stop: int) -> Prepared:
                 prepared.message[k * m + j] = f"invalid sample: {bad}"
         if not ok:
             continue
-        if not hasattr(ctrls[ok[0]], "kernel"):  # a user controller: the Python loop
+        if not has_kernel(ctrls[ok[0]]):  # a user controller: the Python loop
             runs = [
                 dataclasses.replace(scenarios[k], controller=ctrls[k], seed=int(d.seed[k]))
                 for k in ok
