@@ -248,6 +248,7 @@ def test_a_batch_run_that_did_not_finish_is_a_failed_row_with_its_cause():
     status, samples, metrics = kernels._batch_results(3)
     assert list(status) == [Status.NOT_RUN] * 3 and np.isnan(metrics).all()
     status[1] = Status.COMPLETED
+    metrics[1] = 0.0  # a completed run's metrics (a NaN σ_e is never a success)
     batch = BatchResult(status, samples, metrics, 0.01, Limits())
     columns = batch_columns(batch)
     assert list(columns["success"]) == [False, True, False]

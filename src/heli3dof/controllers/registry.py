@@ -179,8 +179,9 @@ def _user_controller(spec: str, base, search, gains: dict):
     except ConfigError as exc:
         raise ConfigError(f"controller {spec!r}: {exc}") from None
     except (Exception, SystemExit) as exc:
-        raise ConfigError(f"controller {spec!r} raised {_describe(exc)} in "
-                          f"{cls.__qualname__}(...)") from None  # fmt: skip
+        kind, _, text = _describe(exc).partition(": ")
+        raise ConfigError(f"controller {spec!r} raised {kind} in {cls.__qualname__}(...)"
+                          + (f": {text}" if text else "")) from None  # fmt: skip
     check_controller(controller)
     return controller
 

@@ -29,6 +29,7 @@ from ..controllers.base import AutopilotController, has_kernel
 from ..controllers.dispatch import check_kind
 from ..controllers.pid import PIDController
 from ..errors import ConfigError
+from ..model.sensors import ESTIMATOR
 from ..scenario import Scenario, read_toml, resolve
 from ..scenario.paths import apply_scenario, value_at
 from ..sim import checks
@@ -170,6 +171,29 @@ def _check_run(scenario: Scenario, n: int) -> None:
                       scenario.plant)  # fmt: skip
 
 
+ESTIMATOR_SIZE = ESTIMATOR.size
+
+
+def check_reset(seed, options, num_envs: int | None = None) -> None:
+    """``reset``'s arguments: ``seed`` None or an integer >= 0 (a vector environment: or one
+    per environment), ``options`` None or a dict."""
+
+    def ok(s):
+        return s is None or (isinstance(s, int | np.integer) and not isinstance(s, bool)
+                             and s >= 0)  # fmt: skip
+
+    many = num_envs is not None and isinstance(seed, list | tuple | np.ndarray)
+    if many and (len(seed) != num_envs or not all(ok(s) for s in seed)):
+        raise ConfigError(f"seed must be None, an integer >= 0 or {num_envs} of them, got "
+                          f"{seed!r:.80}")  # fmt: skip
+    if not many and not ok(seed):
+        what = "an integer >= 0" + ("" if num_envs is None else f" or {num_envs} of them")
+        raise ConfigError(f"seed must be None or {what}, got {seed!r:.80}")
+    if options is not None and not isinstance(options, dict):
+        raise ConfigError(f"options must be None or a dict (e.g. {{'scenario': 'nominal'}}), "
+                          f"got {options!r:.80}")  # fmt: skip
+
+
 class Core:
     """N tracking environments (module docstring); ``options`` as ``TrackingEnv``'s."""
 
@@ -196,7 +220,27 @@ class Core:
 
     def configure(self, changes: dict) -> None:
         """Apply ``changes`` (RESET_OPTIONS) and rebuild the tables; every environment then
-        needs a reset. The spaces never change: a change that would move them is refused."""
+        needs a reset. The spaces never change: a change that would move them is refused.
+        A refused change leaves the environments as they were (``snapshot``)."""
+        if not isinstance(changes, dict):
+            raise ConfigError(f"reset options must be a dict of {list(RESET_OPTIONS)}, got "
+                              f"{changes!r:.80}")  # fmt: skip
+        saved = self.snapshot()
+        try:
+            self._configure(changes)
+        except BaseException:
+            self.restore(saved)
+            raise
+
+    def snapshot(self) -> dict:
+        """What ``restore`` needs to undo a ``configure`` (the attributes it rebinds)."""
+        return dict(self.__dict__)
+
+    def restore(self, saved: dict) -> None:
+        self.__dict__.clear()
+        self.__dict__.update(saved)
+
+    def _configure(self, changes: dict) -> None:
         bad = sorted(set(changes) - set(RESET_OPTIONS))
         if bad:
             raise ConfigError(f"reset options {bad} would change the spaces; valid at reset: "
@@ -230,17 +274,35 @@ class Core:
             n_sig = len(controller.signal_names)
         else:
             kind, cp, cs, n_sig = 0, np.zeros(1), np.zeros(1), 4
-        self.options, self.base, self.controller = opts, base, controller
-        self.variables, self.samples, self.dt = variables, n, dt
         roots = {v.steps[0] for v in variables}
         N = self.num_envs
-        self._per_env = {
+        per_env = {
             "reference": "reference" in roots, "disturbances": "disturbances" in roots,
             "controller": "controller" in roots,
         }  # fmt: skip
-        self._noisy = any(base.sensors.noise_std) or any(
+        noisy = any(base.sensors.noise_std) or any(
             v.steps[:2] == ("sensors", "noise_std") for v in variables
         )
+        delay = _delay_bound(variables, base)
+        if delay >= n:
+            raise ConfigError(f"randomize sensors.delay reaches {delay} samples, as long as the "
+                              f"run ({n} samples); bound it below {n}")  # fmt: skip
+        per_env_bytes = 8.0 * (
+            6 * n * per_env["reference"]
+            + 3 * n * noisy
+            + 6 * (delay + 1)
+            + 8
+            + 6
+            + 3
+            + 40
+            + ESTIMATOR_SIZE
+            + 2 * len(low)
+            + 16
+        )
+        checks.work(N, n, substeps, per_env_bytes)  # before anything per environment exists
+        self.options, self.base, self.controller = opts, base, controller
+        self.variables, self.samples, self.dt = variables, n, dt
+        self._per_env, self._noisy = per_env, noisy
         jumps, torques, offsets = base.disturbances.encode(dt)
         ref = base.reference.sample(np.arange(n) * dt)
         D = N if self._per_env["disturbances"] else 1
@@ -256,7 +318,7 @@ class Core:
             noise=np.zeros((N, n, 3) if self._noisy else (1, 1, 3)),
         )  # fmt: skip
         self.timing = Timing(dt, substeps, base.limits.vector(dt))
-        self.plants = allocate(N, n, _delay_bound(variables, base) + 1)
+        self.plants = allocate(N, n, delay + 1)
         autopilot = AUTOPILOT.pack(**_autopilot(controller).autopilot_fields(dt))
         self.agent = Agent(
             mode=ACTION_MODES.index(self.mode), low=low, high=high, offset=offset, scale=scale,

@@ -11,7 +11,7 @@ from gymnasium import spaces
 
 from ..sim.status import Status
 from . import kernel
-from .core import REFERENCE_NAMES, STATE_NAMES, Core
+from .core import REFERENCE_NAMES, STATE_NAMES, Core, check_reset
 from .render import draw
 
 
@@ -86,10 +86,16 @@ class TrackingEnv(gym.Env):
         self.episode = None
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
+        check_reset(seed, options)
         super().reset(seed=seed)
-        if options:
-            self._core.configure(dict(options))
-        self.episode = self._core.draw(0, self.np_random)
+        saved = self._core.snapshot()
+        try:
+            if options:
+                self._core.configure(dict(options))
+            self.episode = self._core.draw(0, self.np_random)
+        except BaseException:  # a refused reset leaves the environment as it was
+            self._core.restore(saved)
+            raise
         out = self._core.step(self._zeros, self._reset)
         self._done = False
         return out.obs[0].copy(), {"t": 0.0, "seed": self.episode.seed}

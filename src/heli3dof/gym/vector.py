@@ -20,7 +20,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from . import kernel
-from .core import Core
+from .core import Core, check_reset
 from .env import observation_names, spaces_of
 
 
@@ -50,6 +50,7 @@ class TrackingVectorEnv(VectorEnv):
 
     def reset(self, *, seed=None, options: dict | None = None):
         N = self.num_envs
+        check_reset(seed, options, N)
         if seed is None:
             seeds = [None] * N
         elif isinstance(seed, int | np.integer):
@@ -67,15 +68,22 @@ class TrackingVectorEnv(VectorEnv):
                   and mask.any()):  # fmt: skip
             raise ValueError(f"options['reset_mask'] must be a boolean array of shape ({N},) "
                              f"with at least one True")  # fmt: skip
-        if options:
-            if not mask.all():
-                raise ValueError("reset options that change the environments need every "
-                                 "environment reset (no reset_mask)")  # fmt: skip
-            self._core.configure(options)
-        for i in np.flatnonzero(mask):
-            if seeds[i] is not None or self._rngs[i] is None:
-                self._rngs[i], _ = seeding.np_random(seeds[i])
-            self._core.draw(i, self._rngs[i])
+        if options and not mask.all():
+            raise ValueError("reset options that change the environments need every "
+                             "environment reset (no reset_mask)")  # fmt: skip
+        saved, rngs = self._core.snapshot(), list(self._rngs)
+        try:
+            if options:
+                self._core.configure(options)
+                self._started = False  # every environment is reset below
+            for i in np.flatnonzero(mask):
+                if seeds[i] is not None or self._rngs[i] is None:
+                    self._rngs[i], _ = seeding.np_random(seeds[i])
+                self._core.draw(i, self._rngs[i])
+        except BaseException:  # a refused reset leaves the environments as they were
+            self._core.restore(saved)
+            self._rngs, self._started = rngs, False  # rows may be redrawn: reset again
+            raise
         what = np.where(mask, kernel.RESET, kernel.HOLD).astype(np.int8)
         out = self._core.step(self._zeros, what)
         self._what[mask] = kernel.STEP

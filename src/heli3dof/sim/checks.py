@@ -99,8 +99,10 @@ def substeps(value) -> int:
     return value
 
 
-#: Most (reference steps × samples) one run's reference table may cost to sample.
-MAX_REFERENCE_WORK = 2e8
+#: Most steps of one reference axis, and most (steps × samples) its table may cost to sample
+#: (each step is a pass over the samples after it).
+MAX_REFERENCE_STEPS = 100_000
+MAX_REFERENCE_WORK = 1e10
 
 
 def available_memory() -> float:
@@ -183,6 +185,11 @@ def reference_values(reference, fs: float, n: int) -> None:
                         f"reference.{axis}[{i}].omega_n {part.omega_n:g} rad/s is at or above "
                         f"the Nyquist frequency of fs = {fs:g} Hz ({nyquist:.4g} rad/s)"
                     )
+    if steps > MAX_REFERENCE_STEPS:
+        raise ConfigError(
+            f"the reference has {steps} steps, beyond the budget of {MAX_REFERENCE_STEPS}; use "
+            f"fewer steps (or a sine)"
+        )
     if float(steps) * n > MAX_REFERENCE_WORK:
         raise ConfigError(
             f"the reference has {steps} steps over {n} samples ({float(steps) * n:.3g} "

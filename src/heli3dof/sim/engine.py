@@ -154,7 +154,8 @@ def simulate(
     seed = integer(seed, "seed")
     prune_stale_caches()
     t = np.arange(n) * dt
-    ref = _reference_table(reference, n, dt)
+    with np.errstate(all="ignore"):  # an overflow is refused by name just below
+        ref = _reference_table(reference, n, dt)
     checks.reference_table(ref, reference)
     record = Record(
         np.zeros((n, 6)),
@@ -375,7 +376,8 @@ def simulate_batch(
     per_run += 6 * (1 + max(s.delay for s in sensors))
     checks.work(N, n, substeps, 8.0 * per_run)
     P = np.array([p.vector() for p in plants], float)
-    refs = np.array([_reference_table(r, n, dt) for r in references])
+    with np.errstate(all="ignore"):
+        refs = np.array([_reference_table(r, n, dt) for r in references])
     for r, table in zip(references, refs, strict=True):
         checks.reference_table(table, r)
     jumps, torques, offsets = _encode_disturbances(disturbances, dt)

@@ -41,6 +41,7 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import math
+import re
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -154,7 +155,10 @@ class SweepSpec:
     def digest(self) -> str:
         """SHA-256 of everything that decides the rows (not chunking or name)."""
         key = (self.base, self.controllers, self.vary, self.grid, self.runs, self.seed)
-        return hashlib.sha256(repr(key).encode()).hexdigest()
+        # an object without its own repr (a plain-Python controller) shows its memory
+        # address, which changes in every process: leave it out, or a resume never matches
+        text = re.sub(r" at 0x[0-9A-Fa-f]+>", ">", repr(key))
+        return hashlib.sha256(text.encode()).hexdigest()
 
     def controller(self, name: str):
         """The registry controller ``name``, starting from the base's when it is the same."""
