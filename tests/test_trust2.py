@@ -491,3 +491,53 @@ def test_linearize_warns_off_equilibrium_and_refuses_what_is_not_a_plant():
             interop.to_nlsys(plant=plant)
     with pytest.raises(ConfigError, match="inputs .* is not valid"):
         interop.linearize(P, inputs=["u"])
+
+
+# ---------------------------------------------------------------- gym
+
+
+@pytest.fixture(scope="module")
+def gym_envs():
+    pytest.importorskip("gymnasium")
+    from heli3dof.gym import TrackingEnv, TrackingVectorEnv
+
+    return TrackingEnv, TrackingVectorEnv
+
+
+@pytest.mark.parametrize(
+    "kw, match",
+    [({"options": 5}, r"options must be None or a dict"),
+     ({"seed": 1.5}, r"seed must be None or an integer >= 0"),
+     ({"seed": -1}, r"seed must be None or an integer >= 0"),
+     ({"options": {"scenario": "no-such-preset"}}, r"no-such-preset")],
+)  # fmt: skip
+def test_a_refused_reset_says_why_and_changes_nothing(gym_envs, kw, match):
+    TrackingEnv, TrackingVectorEnv = gym_envs
+    short = dataclasses.replace(NOMINAL, duration=0.5)
+    for env in (TrackingEnv(scenario=short), TrackingVectorEnv(2, scenario=short)):
+        env.reset(seed=1)
+        action = np.zeros(env.action_space.shape)
+        before = env.step(action)[0]
+        with pytest.raises(ConfigError, match=match):
+            env.reset(**kw)
+        # the episode goes on where it was, then resets as before
+        assert env.step(action)[0].shape == before.shape
+        assert env._core.base is not None and env._core.options.scenario is short
+        env.reset(seed=1)
+
+
+def test_a_vector_reset_seed_list_is_checked(gym_envs):
+    _, TrackingVectorEnv = gym_envs
+    env = TrackingVectorEnv(2, scenario=dataclasses.replace(NOMINAL, duration=0.5))
+    with pytest.raises(ConfigError, match=r"or 2 of them, got \[1, 2, 3\]"):
+        env.reset(seed=[1, 2, 3])
+    with pytest.raises(ConfigError, match=r"or 2 of them, got \[1, 1.5\]"):
+        env.reset(seed=[1, 1.5])
+
+
+def test_gym_bounds_are_refused_before_allocating(gym_envs):
+    TrackingEnv, TrackingVectorEnv = gym_envs
+    with pytest.raises(ConfigError, match=r"sensors.delay reaches 1000000000000000 samples"):
+        TrackingEnv(scenario="realistic", randomize={"sensors.delay": {"integers": [0, 1e15]}})
+    with pytest.raises(ConfigError, match=r"GiB of series and tables, beyond the budget"):
+        TrackingVectorEnv(200_000, scenario="realistic")

@@ -234,7 +234,9 @@ class Core:
 
     def snapshot(self) -> dict:
         """What ``restore`` needs to undo a ``configure`` (the attributes it rebinds)."""
-        return dict(self.__dict__)
+        saved = dict(self.__dict__)
+        saved["episodes"] = list(saved.get("episodes", []))  # draw changes it in place
+        return saved
 
     def restore(self, saved: dict) -> None:
         self.__dict__.clear()

@@ -71,18 +71,21 @@ class TrackingVectorEnv(VectorEnv):
         if options and not mask.all():
             raise ValueError("reset options that change the environments need every "
                              "environment reset (no reset_mask)")  # fmt: skip
-        saved, rngs = self._core.snapshot(), list(self._rngs)
+        saved, rngs, started = self._core.snapshot(), list(self._rngs), self._started
         try:
             if options:
                 self._core.configure(options)
-                self._started = False  # every environment is reset below
+            self._started = False  # until every environment of the mask is drawn
             for i in np.flatnonzero(mask):
                 if seeds[i] is not None or self._rngs[i] is None:
                     self._rngs[i], _ = seeding.np_random(seeds[i])
                 self._core.draw(i, self._rngs[i])
         except BaseException:  # a refused reset leaves the environments as they were
+            # a draw that failed wrote nothing; one that passed wrote its row: reset again
+            drawn = any(a is not b for a, b in zip(self._core.episodes, saved["episodes"],
+                                                   strict=True))  # fmt: skip
             self._core.restore(saved)
-            self._rngs, self._started = rngs, False  # rows may be redrawn: reset again
+            self._rngs, self._started = rngs, started and not drawn
             raise
         what = np.where(mask, kernel.RESET, kernel.HOLD).astype(np.int8)
         out = self._core.step(self._zeros, what)
