@@ -178,6 +178,12 @@ def _sweep(args) -> int:
         spec = spec.with_runs(args.runs)
     if args.export_run is not None:
         from .io import atomic_write
+
+        given = [f for f, on in (("--workers", args.workers is not None),
+                                 ("--dask", args.dask is not None), ("--resume", args.resume))
+                 if on]  # fmt: skip
+        if given:
+            raise ConfigError(f"{', '.join(given)} go(es) with a sweep run, not --export-run")
         from .scenario import scenario_toml
         from .sweep.sampling import run_scenario
 

@@ -8,7 +8,9 @@ out-of-range values are ``ConfigError`` naming the key and what is valid.
 
 ``[controller]`` names a registry controller (``name = "pid"``, its gains as keys) or a user
 class (``class = "module:Class"``, the other keys its keyword arguments), imported from the
-current folder, ``PYTHONPATH`` or the file's own folder; importing it runs its code.
+current folder, ``PYTHONPATH``, the file's own folder or ``path`` (a folder, relative to the
+file's; written by ``scenario_document`` when the module is not on ``sys.path``, so a dump
+still runs once moved); importing it runs its code.
 
 The document ``scenario_document`` writes is complete (no ``base``): top-level timing, x0
 and seed; ``[plant]``, ``[limits]`` and each disturbance with every init field of its
@@ -25,8 +27,10 @@ export never lies.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import numbers
+import sys
 import tomllib
 from collections.abc import Callable
 from pathlib import Path
@@ -108,6 +112,13 @@ def _controller(table: dict, base, search=()):
             spec = gains.pop("class")
             if not isinstance(spec, str) or ":" not in spec:
                 raise ConfigError(f"class must be 'module:Class', got {spec!r}")
+            if "path" in gains:  # the folder the module is imported from (--dump-toml writes it)
+                folder = gains.pop("path")
+                if not isinstance(folder, str) or not folder.strip():
+                    raise ConfigError(f"path must be a folder to import {spec!r} from, got "
+                                      f"{folder!r}")  # fmt: skip
+                here = Path(search[0]) if search else Path(".")
+                search = (*search, here / Path(folder).expanduser())
             return make_controller(spec, base=base, search=search, **gains)
         return make_controller(gains.pop("name", base.name), base=base, **gains)
     except ConfigError as exc:
@@ -273,7 +284,28 @@ def _dump_controller(controller) -> dict:
     spec = class_spec(controller)
     if spec.startswith("__main__:") or "<locals>" in spec:
         raise ConfigError(f"cannot export controller {spec!r}: define it in an importable module")
-    return {"class": spec, **table}
+    if "path" in table:
+        raise ConfigError(f"cannot export controller {spec!r}: its field 'path' would be read as "
+                          f"the folder to import it from")  # fmt: skip
+    folder = _import_root(type(controller))
+    return {"class": spec, **({"path": str(folder)} if folder else {}), **table}
+
+
+def _import_root(cls) -> Path | None:
+    """The folder ``cls``'s top-level module is imported from, if it is not on ``sys.path``
+    (e.g. a scenario file's own folder): a dumped scenario then imports it from anywhere."""
+    module = sys.modules.get(cls.__module__)
+    file = getattr(module, "__file__", None)
+    if not file:
+        return None
+    root = Path(file).resolve().parent
+    for _ in range(cls.__module__.count(".") + (Path(file).name == "__init__.py")):
+        root = root.parent
+    on_path = set()
+    for p in sys.path:
+        with contextlib.suppress(OSError):
+            on_path.add(Path(p or ".").resolve())
+    return None if root in on_path else root
 
 
 def _dump_reference(reference) -> dict:

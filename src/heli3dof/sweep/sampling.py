@@ -13,6 +13,7 @@ random numbers: differences across a map come from the grid, not from the noise)
 from __future__ import annotations
 
 import dataclasses
+import numbers
 from dataclasses import dataclass
 
 import numpy as np
@@ -20,6 +21,7 @@ import numpy as np
 from ..errors import ConfigError
 from ..scenario import Scenario
 from ..scenario.paths import apply, apply_scenario, change_tree, value_at
+from ..sim import checks
 from .spec import SweepSpec, grid_values
 
 
@@ -37,9 +39,18 @@ class Draws:
 
 def draws(spec: SweepSpec, runs) -> Draws:
     """The random words of ``runs`` (indices < spec.total_runs)."""
-    run = np.asarray(runs, np.int64).reshape(-1)
-    if run.size and (run.min() < 0 or run.max() >= spec.total_runs):
-        raise ConfigError(f"run index must be in [0, {spec.total_runs}), got {run.tolist()}")
+    listed = runs.tolist() if isinstance(runs, np.ndarray) else runs
+    bad = [
+        r
+        for r in np.atleast_1d(np.asarray(listed, dtype=object)).tolist()
+        if isinstance(r, bool)
+        or not isinstance(r, numbers.Integral)
+        or not 0 <= r < spec.total_runs
+    ]
+    if bad:
+        raise ConfigError(f"run index must be an integer in [0, {spec.total_runs}), got "
+                          f"{bad[0]!r}")  # fmt: skip
+    run = np.asarray(listed, np.int64).reshape(-1)
     draw, point = np.divmod(run, spec.points)
     m = 1 + len(spec.vary)
     words = np.empty((run.size, m), np.uint64)
@@ -86,7 +97,9 @@ def build_scenarios(spec: SweepSpec, vals: dict[str, np.ndarray], n: int) -> lis
     out: list = []
     for k in range(n):
         try:
-            out.append(apply_scenario(spec.base, _items(spec, vals, k, controller=False)))
+            scenario = apply_scenario(spec.base, _items(spec, vals, k, controller=False))
+            checks.plant_values(scenario.plant)  # a draw the plant cannot represent
+            out.append(scenario)
         except ConfigError as exc:
             out.append(str(exc))
     return out

@@ -18,7 +18,7 @@ from ..errors import ConfigError, Heli3dofError
 from ..io import atomic_write
 from ..sim.metrics import METRIC_NAMES
 from .chunk import columns
-from .spec import SweepSpec
+from .spec import MAX_RUNS, SweepSpec
 
 PARTS = "runs"
 
@@ -186,6 +186,9 @@ def prepare(out: Path, spec: SweepSpec, *, resume: bool, spec_text: str | None =
             digest, chunk = stored["spec_hash"], int(stored["chunk_size"])
         except (ValueError, KeyError, TypeError):
             raise Heli3dofError(f"{path} is not a sweep manifest") from None
+        if not 1 <= chunk <= MAX_RUNS:
+            raise Heli3dofError(f"{path}: chunk_size {stored['chunk_size']!r} is not an "
+                                f"integer in 1..{MAX_RUNS}; not a sweep manifest")  # fmt: skip
         if digest != spec.digest():
             raise ConfigError(
                 f"cannot resume: the spec differs from the sweep in {out} (spec hash "
