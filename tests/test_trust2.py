@@ -541,3 +541,83 @@ def test_gym_bounds_are_refused_before_allocating(gym_envs):
         TrackingEnv(scenario="realistic", randomize={"sensors.delay": {"integers": [0, 1e15]}})
     with pytest.raises(ConfigError, match=r"GiB of series and tables, beyond the budget"):
         TrackingVectorEnv(200_000, scenario="realistic")
+
+
+# ---------------------------------------------------------------- sweeps and --dump-toml
+
+
+def _sweep_file(tmp_path, vary='"x0.eps" = {uniform = [-0.05, 0.05]}', runs=2):
+    spec = tmp_path / "s.toml"
+    spec.write_text(f'name = "s"\nbase = "nominal"\ncontrollers = ["pid"]\nruns = {runs}\n'
+                    f"seed = 1\n[vary]\n{vary}\n")  # fmt: skip
+    return spec
+
+
+@pytest.mark.parametrize(
+    "extra, match",
+    [(["-e", "99999999999999999999"], r"run index must be an integer in \[0, 2\), got 9{20}"),
+     (["-e", "-1"], r"run index must be an integer in \[0, 2\), got -1"),
+     (["-e", "0", "--workers", "99"], r"--workers go\(es\) with a sweep run, not --export-run"),
+     (["-e", "0", "--resume"], r"--resume go\(es\) with a sweep run"),
+     (["--workers", "0"], r"--workers must be an integer >= 1, got 0"),
+     (["--workers", "99"], r"--workers must be in 1\.\.")],
+)  # fmt: skip
+def test_sweep_options_out_of_range_are_one_line(tmp_path, capsys, extra, match):
+    spec = _sweep_file(tmp_path)
+    assert main(["sweep", str(spec), "--out", str(tmp_path / "out"), *extra]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and re.search(match, err[0]), err
+    assert not (tmp_path / "out").exists()
+
+
+def test_a_sweep_manifest_with_chunk_size_0_is_refused_on_resume(tmp_path, capsys):
+    spec, out = _sweep_file(tmp_path), tmp_path / "out"
+    argv = ["sweep", str(spec), "--out", str(out), "--quiet", "--set", "duration=0.3"]
+    assert main(argv) == 0
+    manifest = out / "sweep.json"
+    doc = json.loads(manifest.read_text())
+    manifest.write_text(json.dumps(doc | {"chunk_size": 0}))
+    assert main([*argv, "--resume"]) == 2
+    assert "chunk_size 0 is not an integer in 1.." in capsys.readouterr().err
+
+
+def test_a_normal_with_a_huge_std_gives_invalid_rows_figures_and_a_resume(tmp_path, capsys):
+    spec = _sweep_file(tmp_path, '"plant.M_h" = {normal = [1.42, 1e308]}', runs=6)
+    out = tmp_path / "out"
+    argv = ["sweep", str(spec), "--out", str(out), "--quiet", "--set", "duration=0.3"]
+    assert main(argv) == 0 and main([*argv, "--resume"]) == 0
+    rows = heli3dof.sweep(spec, duration=0.3)
+    assert (~rows["success"]).any()
+    bad = rows.loc[~rows["success"], "message"]
+    assert bad.str.startswith("invalid sample: the plant").any()  # refused by name, not run
+    assert (out / "hist_sigma.png").is_file() and (out / "success_by_value.png").is_file()
+
+
+def test_a_dumped_scenario_with_a_user_class_runs_once_moved(tmp_path, capsys):
+    here, there = tmp_path / "here", tmp_path / "there"
+    here.mkdir()
+    there.mkdir()
+    (here / "dumpctl_mod.py").write_text(PLAIN)
+    (here / "s.toml").write_text('base = "nominal"\nduration = 0.3\n[controller]\n'
+                                 'class = "dumpctl_mod:Plain"\n')  # fmt: skip
+    assert main(["run", str(here / "s.toml"), "--dump-toml"]) == 2  # not a dataclass
+    assert "not a dataclass" in capsys.readouterr().err
+    (here / "dumpctl_mod.py").write_text(
+        "from dataclasses import dataclass\nimport numpy as np\n@dataclass(frozen=True)\n"
+        "class Plain:\n    table: tuple = ((1.0, 2.0), (3.0,))\n    name: str = 'plain'\n"
+        "    signal_names = ('v1', 'v2', 'theta_star', 'saturated')\n"
+        "    def init(self, dt):\n        return 0\n"
+        "    def step(self, t, y, ref, s):\n"
+        "        return (4.41, 0.0), s, np.array([4.41, 0, 0, 0])\n"
+    )
+    sys.modules.pop("dumpctl_mod", None)
+    capsys.readouterr()
+    assert main(["run", str(here / "s.toml"), "--dump-toml"]) == 0
+    dump = capsys.readouterr().out
+    assert f'path = "{here}"' in dump
+    (there / "d.toml").write_text(dump)
+    sys.modules.pop("dumpctl_mod", None)
+    moved = heli3dof.load_scenario(there / "d.toml")
+    original = heli3dof.load_scenario(here / "s.toml")
+    assert moved.controller == original.controller and moved.controller.table[1] == (3.0,)
+    assert moved.run().success

@@ -50,17 +50,42 @@ def _hist_sigma(out: Path, spec: SweepSpec, data: dict) -> Path:
     return path
 
 
+def _scaled(x: np.ndarray) -> tuple[np.ndarray, float]:
+    """``x`` divided by a power of ten when its values are too large for an axis to tick
+    (the span of a normal with std 1e308 overflows), and that power."""
+    finite = np.abs(x[np.isfinite(x)])
+    top = float(finite.max()) if finite.size else 0.0
+    if top < 1e100:
+        return x, 1.0
+    scale = 10.0 ** np.floor(np.log10(top))
+    return x / scale, float(scale)
+
+
+def _edges(x: np.ndarray, n: int) -> np.ndarray:
+    """``n`` bins over the finite values of ``x``, increasing even for one value or a span
+    wider than the largest float (a normal with std 1e308)."""
+    x = x[np.isfinite(x)]
+    lo, hi = (float(x.min()), float(x.max())) if x.size else (0.0, 1.0)
+    t = np.linspace(0.0, 1.0, n + 1)
+    with np.errstate(all="ignore"):
+        edges = lo * (1.0 - t) + hi * t  # never hi - lo, which may overflow
+        if not np.all(np.diff(edges) > 0):
+            pad = max(abs(lo) * 1e-6, 1e-12)
+            edges = (lo - pad) * (1.0 - t) + (lo + pad) * t
+    return edges
+
+
 def _success_by_value(out: Path, spec: SweepSpec, data: dict) -> Path | None:
     variables = spec.vary[:6]
     if not variables:
         return None
     fig, axes = _subplots(1, len(variables), figsize=(4 * len(variables), 3.4), squeeze=False)
     for ax, v in zip(axes[0], variables, strict=True):
-        x = data[v.path]
-        edges = np.linspace(np.nanmin(x), np.nanmax(x) + 1e-12, 21)
-        first = data["controller"] == 0
+        x, scale = _scaled(data[v.path])
+        edges = _edges(x, 20)
+        first = (data["controller"] == 0) & np.isfinite(x)
         ax.hist(x[first], bins=edges, color="0.85", label="draws")
-        ax.set_xlabel(v.path)
+        ax.set_xlabel(v.path + ("" if scale == 1.0 else f" (× {scale:.0e})"))
         ax.set_ylabel("draws")
         twin = ax.twinx()
         centres = 0.5 * (edges[1:] + edges[:-1])
