@@ -147,3 +147,87 @@ def test_a_sweep_document_runs_or_is_a_config_error(doc):
     assert len(rows["run"]) == n and len(rows["message"]) == n
     for ok, message in zip(rows["success"], rows["message"], strict=True):
         assert isinstance(message, str) and (ok == (message == "completed"))
+
+
+# ---------------------------------------------------------------- the newer surfaces (issue 25)
+
+SET_PATHS = [
+    "plant.M_h", "plant.J_eps", "plant.mass_factor", "x0.psi", "x0", "controller.K[0]",
+    "controller.K", "controller.limit", "reference.psi[0].levels[0]", "reference.psi[0].omega_n",
+    "reference.psi", "reference", "disturbances.jumps", "disturbances.torques",
+    "disturbances.offsets", "sensors.delay", "sensors.rates", "limits.max_error", "duration",
+    "fs", "substeps", "seed", "name", "plant", "nope.x", "x0[7]",
+]  # fmt: skip
+toml_text = st.one_of(
+    st.sampled_from(["1e308", "-1e308", "nan", "inf", "-inf", "0", "-1", "[1, 2]", "[[1]]",
+                     "{a = 1}", "[]", "true", '"pid"', "1.5", "5", "[0.1, 0.2, 0.3]"]),
+    st.text(max_size=10),
+)  # fmt: skip
+SHORT = {"duration": 0.2}
+
+
+@settings(max_examples=120, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.lists(st.tuples(st.sampled_from(SET_PATHS), toml_text), min_size=1, max_size=3))
+@pytest.mark.filterwarnings("ignore::heli3dof.errors.Heli3dofWarning")
+@pytest.mark.filterwarnings("ignore::RuntimeWarning")
+def test_set_overrides_run_or_are_a_config_error(items):
+    from heli3dof.scenario import PRESETS
+    from heli3dof.scenario.paths import override
+
+    with checks.budget_of(BUDGET):
+        try:
+            s = override(PRESETS["nominal"], ["duration=0.2", *(f"{p}={v}" for p, v in items)])
+            result = s.run()
+        except ConfigError:
+            return
+    assert isinstance(result, SimResult)
+    assert result.success or "at t =" in result.message or result.message.startswith("held")
+
+
+API_KEYS = ["plant", "reference", "sensors", "limits", "controller", "x0", "seed", "duration",
+            "disturbances", "extensions", "mass_factor", "plant.M_h", "nope"]  # fmt: skip
+
+
+@settings(max_examples=80, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.dictionaries(st.sampled_from(API_KEYS), anything, max_size=2))
+@pytest.mark.filterwarnings("ignore::heli3dof.errors.Heli3dofWarning")
+@pytest.mark.filterwarnings("ignore::RuntimeWarning")
+def test_the_python_api_runs_or_is_a_config_error(overrides):
+    import heli3dof
+
+    with checks.budget_of(BUDGET):
+        try:
+            result = heli3dof.run("nominal", **{**overrides, **SHORT})
+        except ConfigError:
+            return
+    assert isinstance(result, SimResult)
+
+
+@settings(max_examples=80, deadline=None)
+@given(st.one_of(anything, st.tuples(anything, anything)),
+       st.one_of(st.sampled_from(["forces", "u", "virtual"]), anything))  # fmt: skip
+@pytest.mark.filterwarnings("ignore::heli3dof.errors.Heli3dofWarning")
+def test_linearize_gives_a_finite_model_or_a_config_error(at, inputs):
+    import numpy as np
+
+    interop = pytest.importorskip("heli3dof.interop")
+    pytest.importorskip("control")
+    try:
+        sys = interop.linearize(None, at=at, inputs=inputs)
+    except ConfigError:
+        return
+    assert np.isfinite(sys.A).all() and np.isfinite(sys.B).all()
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.one_of(st.text(max_size=30), anything),
+       st.dictionaries(st.text(max_size=6), anything, max_size=2))  # fmt: skip
+def test_a_controller_name_makes_a_controller_or_is_a_config_error(name, gains):
+    from heli3dof.controllers import make_controller
+    from heli3dof.controllers.base import check_controller
+
+    try:
+        controller = make_controller(name, **gains)
+    except ConfigError:
+        return
+    check_controller(controller)
