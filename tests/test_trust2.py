@@ -152,7 +152,7 @@ def test_a_sweep_of_controller_gains_only_runs_each_gain(tmp_path, table):
     spec = tmp_path / "gains.toml"
     spec.write_text(f'name = "gains"\nbase = "nominal"\ncontrollers = ["adaptive"]\n'
                     f"seed = 3\n{table}")  # fmt: skip
-    df = heli3dof.sweep(spec, duration=0.5)
+    df = heli3dof.sweep_rows(spec, duration=0.5)
     gains = df["controller.K[0]"].to_numpy()
     assert len(df) == 2 and gains[0] != gains[1] and df["success"].all()
     for gain, sigma in zip(gains, df["sigma_e"], strict=True):  # each row is that gain's run
@@ -168,7 +168,7 @@ def test_a_gain_sweep_of_a_user_controller_runs(tmp_path, monkeypatch):
         'name = "pd"\nbase = "nominal"\ncontrollers = ["examples.my_controller:PD"]\nruns = 2\n'
         'seed = 3\n[vary]\n"controller.kp[0]" = {uniform = [40, 80]}\n'
     )
-    df = heli3dof.sweep(spec, duration=0.3)
+    df = heli3dof.sweep_rows(spec, duration=0.3)
     assert len(df) == 2 and df["success"].all() and df["controller.kp[0]"].nunique() == 2
 
 
@@ -586,7 +586,7 @@ def test_a_normal_with_a_huge_std_gives_invalid_rows_figures_and_a_resume(tmp_pa
     out = tmp_path / "out"
     argv = ["sweep", str(spec), "--out", str(out), "--quiet", "--set", "duration=0.3"]
     assert main(argv) == 0 and main([*argv, "--resume"]) == 0
-    rows = heli3dof.sweep(spec, duration=0.3)
+    rows = heli3dof.sweep_rows(spec, duration=0.3)
     assert (~rows["success"]).any()
     bad = rows.loc[~rows["success"], "message"]
     assert bad.str.startswith("invalid sample: the plant").any()  # refused by name, not run
@@ -621,3 +621,21 @@ def test_a_dumped_scenario_with_a_user_class_runs_once_moved(tmp_path, capsys):
     original = heli3dof.load_scenario(here / "s.toml")
     assert moved.controller == original.controller and moved.controller.table[1] == (3.0,)
     assert moved.run().success
+
+
+def test_a_nested_list_set_on_a_user_field_reads_back_the_same(tmp_path, monkeypatch, capsys):
+    (tmp_path / "nestctl_mod.py").write_text(
+        "from dataclasses import dataclass\nimport numpy as np\n@dataclass(frozen=True)\n"
+        "class N:\n    table: tuple = ((1.0, 2.0),)\n    name: str = 'nest'\n"
+        "    signal_names = ('v1', 'v2', 'theta_star', 'saturated')\n"
+        "    def init(self, dt):\n        return 0\n"
+        "    def step(self, t, y, ref, s):\n"
+        "        return (4.41, 0.0), s, np.array([4.41, 0, 0, 0])\n"
+    )
+    monkeypatch.syspath_prepend(str(tmp_path))
+    argv = ["run", "nominal", "--controller", "nestctl_mod:N", "--set",
+            "controller.table=[[5.0, 6.0], [7.0]]", "--set", "duration=0.3"]  # fmt: skip
+    assert main([*argv, "--dump-toml"]) == 0
+    (tmp_path / "d.toml").write_text(capsys.readouterr().out)
+    back = heli3dof.load_scenario(tmp_path / "d.toml")
+    assert back.controller.table == ((5.0, 6.0), (7.0,))

@@ -182,10 +182,15 @@ def _leaf(obj, steps: tuple, path: str, where: tuple = ()):
 
 
 def _as_field(value, current):
-    """A TOML list becomes a tuple where the field holds one (the dataclasses compare tuples)."""
+    """A TOML list becomes a tuple, nested lists too, where the field holds one (the
+    dataclasses compare tuples; a scenario file's lists read back as tuples of tuples)."""
     if isinstance(value, list) and isinstance(current, tuple | type(None)):
-        return tuple(value)
+        return _tuples(value)
     return value
+
+
+def _tuples(value):
+    return tuple(map(_tuples, value)) if isinstance(value, list | tuple) else value
 
 
 def override(scenario: Scenario, overrides) -> Scenario:
