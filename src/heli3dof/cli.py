@@ -315,6 +315,15 @@ def parser() -> argparse.ArgumentParser:
     from .rig.commands import add_parser as add_rig_commands
 
     add_rig_commands(sub, [limits, overrides])
+    from .tune.commands import add_parser as add_tune
+
+    add_tune(sub, [limits, overrides])
+    from .report.study import add_parser as add_study_parser  # the comparative study
+
+    add_study_parser(sub)
+    from .identification.commands import add_parsers as identify_parsers
+
+    identify_parsers(sub, {"overrides": overrides})
     return p
 
 
