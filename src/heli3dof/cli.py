@@ -71,8 +71,9 @@ def _toml(scenario) -> str | None:
 
 def _run(args) -> int:
     from .analysis.rows import result_row
-    from .io import file_stem, jsonable
+    from .io import jsonable, out_file, out_folder
 
+    out = out_folder(args.out)
     scenario = _scenario(args)
     if args.dump_toml:
         from .scenario import scenario_toml
@@ -89,32 +90,33 @@ def _run(args) -> int:
     summary = {
         "scenario": scenario.name,
         "controller": scenario.controller.name,
-        **{k: m.pop(k) for k in ("success", "message", "t_fail")},
+        **{k: m.pop(k) for k in ("success", "message", "t_fail", "tracked", "tracking")},
         "sigma_e": m["sigma_e"],
         "sigma_c": m["sigma_c"],
         "sigma_e_axes": {a: m[f"sigma_e_{a}"] for a in ("eps", "psi", "theta")},
         "sigma_c_parts": {a: m[f"sigma_c_{a}"] for a in ("v1", "v2", "u2")},
         "metrics": m,
     }
-    stem = file_stem(scenario.name, scenario.controller.name)
-    if args.out:
-        out = Path(args.out)
+    names = (scenario.name, scenario.controller.name)
+    if out is not None:
         summary["files"] = [
-            str(result.to_csv(out / f"{stem}.csv")),
-            str(result.to_json(out / f"{stem}.json", events, scenario_toml=_toml(scenario))),
-        ]
+            str(result.to_csv(out_file(out, *names, suffix=".csv"))),
+            str(result.to_json(out_file(out, *names, suffix=".json"), events,
+                               scenario_toml=_toml(scenario))),
+        ]  # fmt: skip
     if args.plot:
         from .plots import response_figure, save_png
 
         jumps = [j.time for j in scenario.disturbances.jumps]
         figure = response_figure(result, events=jumps)
-        png = save_png(figure, Path(args.out or ".") / f"{stem}.png")
+        png = save_png(figure, out_file(out or ".", *names, suffix=".png"))
         summary.setdefault("files", []).append(str(png))
     if args.json:
         print(json.dumps(jsonable(summary, inf_as_string=True)))
     else:
-        state = "ok" if result.success else "LOST CONTROL"
-        print(f"{scenario.name} [{scenario.controller.name}] {state}: {result.message}")
+        state = "ok" if summary["success"] else "LOST CONTROL"
+        print(f"{scenario.name} [{scenario.controller.name}] {state}: {summary['message']}; "
+              f"{summary['tracking']}")  # fmt: skip
         print(f"  sigma_e = {m['sigma_e']:.4g}   sigma_c = {m['sigma_c']:.4g}")
         if "actuator_saturated" in result.signals:  # realistic plant or sensors
             print(f"  controller saturated {100 * m['saturation_fraction']:.1f} %   "
@@ -126,7 +128,7 @@ def _run(args) -> int:
 
 def _compare(args) -> int:
     from .controllers.registry import check_names
-    from .io import jsonable
+    from .io import jsonable, out_folder
     from .scenario import resolve
     from .studies.compare import DEFAULT_CONTROLLERS, run_comparison, write_comparison
 
@@ -135,9 +137,10 @@ def _compare(args) -> int:
         if args.controllers is None
         else check_names(n.strip() for n in args.controllers.split(",") if n.strip())
     )
+    out = out_folder(args.out)
     scenarios = [resolve(s) for s in (args.scenarios or ["nominal"])]
     comparison = run_comparison(scenarios, names, overrides=args.set or ())
-    files = [str(p) for p in write_comparison(comparison, args.out)] if args.out else []
+    files = [str(p) for p in write_comparison(comparison, out)] if out is not None else []
     if args.json:
         print(json.dumps(jsonable({"rows": comparison.rows, "files": files})))
     else:
@@ -167,9 +170,10 @@ def _animate(args) -> int:
 
 
 def _reproduce(args) -> int:
+    from .io import out_folder
     from .report import reproduce
 
-    path = reproduce(Path(args.out), progress=lambda msg: print(msg, flush=True))
+    path = reproduce(out_folder(args.out), progress=lambda msg: print(msg, flush=True))
     print(f"report: {path}")
     return 0
 
@@ -177,12 +181,20 @@ def _reproduce(args) -> int:
 def _sweep(args) -> int:
     from .api import sweep_spec
     from .errors import ConfigError
+    from .io import out_file, out_folder
 
+    out_folder(args.out)
     spec, spec_text = sweep_spec(args.spec, args.set or ())
     if args.runs is not None:
         spec = spec.with_runs(args.runs)
     if args.export_run is not None:
         from .io import atomic_write
+
+        given = [f for f, on in (("--workers", args.workers is not None),
+                                 ("--dask", args.dask is not None), ("--resume", args.resume))
+                 if on]  # fmt: skip
+        if given:
+            raise ConfigError(f"{', '.join(given)} go(es) with a sweep run, not --export-run")
         from .scenario import scenario_toml
         from .sweep.sampling import run_scenario
 
@@ -204,7 +216,7 @@ def _sweep(args) -> int:
         raise ConfigError("--controller goes with --export-run")
     from .sweep import run_sweep
 
-    out = Path(args.out or Path("sweeps") / Path(args.spec).stem)
+    out = Path(args.out or out_file("sweeps", Path(args.spec).stem))
     outcome = run_sweep(
         spec, out, resume=args.resume, workers=args.workers, dask=args.dask,
         progress=None if args.quiet else sys.stderr, spec_text=spec_text,
