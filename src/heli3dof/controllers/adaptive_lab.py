@@ -38,31 +38,9 @@ What is added for the lab plant (rotor lag, motor limits, encoders, delay, frict
 
 Gains are normalised by the prior P₀ (Eq. 10 of the nominal model): K_• = K̄_• P₀_•
 (K̄ in 1/s: the rate at which s decays for P̂ = P), Γ_i = γ̄_i P₀_i², so one set serves both
-plant families. Preset (``tools/search_adaptive_lab.py --seed 12``, rounded):
-η = (1.3, 1.7, 7.0) 1/s, K̄ = (5.8, 1.7, 33) 1/s, γ̄ = (0.5, 0.5, 0.2, 0.2), P̂(0) = P₀,
-p_box = (0.4, 2.5), h = 0.03 s, R_θ = 1.2 rad/s, ω_f = 80 rad/s, θ_max = 0.45 rad,
-θ_min = 0.1 rad (added after the search: over examples/sweep-lab.toml it keeps 488 of 500
-draws against 467 without it, the presets' σ_e unchanged),
-jerk limit 1.9 rad/s³, tilt reserve 15 % of the motor range, pitch share r_p 15 % of the
-motor range (the tilt reserve) at ω_p = 10 rad/s, thrust reserve r₀ 2 % (added after the
-search, with r₀ lowered from 5 %, the floor the pitch had before it had its share: over
-examples/sweep-lab.toml 498 of 500 draws keep control against 488 without the share, the
-presets' σ_e unchanged),
-estimator PSDs 1e-3 (acceleration), 1e-2 (d), d_max = (5, 5, 20) rad/s².
-
-Motor-friendly tuning (issue 26; the defaults since): with the search's values the pitch
-loop chattered, u2 swinging ≈ ±4 N through most of a quanser-nominal run (control variation
-Σ|Δv1| + |Δv2| + |Δu2| 2 261 N against lqr's 491; 8 855 N against 1 133 on realistic), what
-wears motors and excites a real rig's structure. The estimator's acceleration PSD lowered to
-1e-5 (a smoother x̂, the Kalman gain on the encoders' quantisation noise smaller) and the θ*
-command filter to ω_f = 50 rad/s give, on realistic | quanser-nominal: control variation
-1 892 | 696 N (1.67 | 1.42 × lqr's), σ_e 0.0375 | 0.1217 (lqr 0.0489 | 0.198; the ideal twins
-0.0471 | 0.141), 497 of the 500 draws of examples/sweep-lab.toml kept (498 before), ±10 % on
-every gain still within σ_e ≤ lqr's and control variation ≤ 2 × lqr's (worst 1.80 ×). The
-tracking-first values (``TRACKING_TUNING``: accel_psd 1e-3, ω_f = 80 rad/s; σ_e 0.0279 |
-0.1135) stay one option away: ``--set controller.accel_psd=[1e-3,1e-3,1e-3] --set
-controller.filter_bandwidth=80``. Measured with ``python tools/lab_targets.py``; the ablation
-figures below are of the tracking-first values.
+plant families. The preset's values, how they were chosen (the search, the
+motor-friendly retune, ``TRACKING_TUNING``) and the ablation: docs/findings.md, "adaptive-lab:
+how its gains were chosen".
 
 Priors (what a user sets; the controller never reads the simulated plant): ``model`` =
 "paper" (Table 1, ±10 N per motor) or "quanser" (Quanser values, K_f · 24 V = ±2.85 N per
@@ -72,14 +50,7 @@ motor; registry name ``adaptive-lab-quanser``), ``motor_limits`` to override, ro
 [plant] replaces the model's parameters, its rotor lag and delay the lag and delay priors
 (the motor limits stay the model's, or ``motor_limits``).
 
-Ablation (σ_e realistic | quanser-nominal; full 0.0279 | 0.1135): sensor rates instead of
-x̂ 0.0329 | 0.127 (39 % of samples allocation-limited); no pitch prediction 0.0303 | 0.131;
-no θ* rate limit 0.0229 | 0.262; no pause 0.0289 | 0.155; no jerk limit 0.0348 | 0.118;
-thrust floor 0.1 0.0279 | 0.116; no projection 0.0360 | 0.127; no adaptation (γ = 0)
-0.0369 | 0.200; P̂(0) = 0 0.0496 | 0.143; the thrust/tilt reserves change nothing on the
-presets (they matter on heavy plants of the sweep). P̂_θ settles on the lower bound of its
-box (≈ 0.4 J_θ/L_h): with the lag unmodelled in Eq. 14c, the gradient lowers the pitch
-feedforward, which helps (γ̄_θ = 0: 0.036 | 0.190). Lyapunov V: ``lyapunov``.
+Lyapunov V: ``lyapunov``.
 """
 
 from __future__ import annotations
