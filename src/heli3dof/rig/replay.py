@@ -106,7 +106,7 @@ def replay(run_dir: Path, out: Path | None = None) -> dict:
     stem = file_stem(scenario.name, scenario.controller.name)
     sigma_measured = measured.metrics()["sigma_e"]
     title = (f"{scenario.name} [{scenario.controller.name}]: rig (solid) vs simulation "
-             f"(dashed); σ_e rig {sigma_rig:.4g}, sim {sigma_sim:.4g} (on its measurements "
+             f"(dashed)\nσ_e rig {sigma_rig:.4g}, sim {sigma_sim:.4g} (on its measurements "
              f"{sigma_measured:.4g})")  # fmt: skip
     figure = save_png(replay_figure(rig, measured, gaps, title), (out or run_dir) /
                       f"{stem}-replay.png")  # fmt: skip
