@@ -9,14 +9,18 @@ A compiled kernel reads a flat float vector by offset; ``Layout`` names those of
 
 ``pack`` builds a vector from every field by name (missing, unknown or wrongly sized fields
 are errors) and ``unpack`` reads one back, so a kernel vector can never be assembled in the
-wrong order silently.
+wrong order silently. ``lanes`` reads and writes a field of one lane of a structure of arrays
+(the lane kernels' flat arrays: row r of lane j at r·lanes + j) as a tuple.
 """
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
+
+from .jit import njit
 
 
 @dataclass(frozen=True)
@@ -92,3 +96,22 @@ class Layout:
             else vector[self.at(name) : self.at(name) + n]
             for name, n in self.fields
         }
+
+    def lanes(self, field: str, lanes: int, count: int | None = None):
+        """(load, store) of the first ``count`` (default: all) rows of ``field`` for one lane
+        of a flat array of this layout's rows, ``lanes`` lanes per row: ``load(A, j)`` is the
+        tuple of A[(at + c)·lanes + j], ``store(A, j, values)`` writes one back. Compiled
+        inline, at constant offsets (numba builds no tuple in a loop: the code is generated)."""
+        count = self.width(field) if count is None else count
+        if not 1 <= count <= self.width(field):
+            raise ValueError(f"layout {self.name!r}: {field} has {self.width(field)} rows")
+        return _lane_access(self.at(field) * lanes, lanes, count)
+
+
+@functools.cache
+def _lane_access(offset: int, lanes: int, count: int):
+    items = ", ".join(f"A[{offset + c * lanes} + j]" for c in range(count))
+    source = f"def load(A, j):\n    return ({items},)\n\ndef store(A, j, t):\n    {items}, = t\n"
+    scope: dict = {}
+    exec(compile(source, f"<heli3dof.layout lanes {offset} {lanes} {count}>", "exec"), scope)
+    return njit(inline="always")(scope["load"]), njit(inline="always")(scope["store"])

@@ -22,6 +22,7 @@ Robust options, each off by default, i.e. the paper as printed:
                       jumping, by the same angle whatever the mass (θ* ≈ atan(P̂_ψ a_f / v1)
                       and both P and v1 scale with it); the adaptation keeps the raw Υ_ψ.
     normalised law    dP̂/dt = −Γ Υ s / (1 + |Υ|²) per axis (Υ_ε a 2-vector)
+    dead zone         no adaptation of an axis's estimates while |s| < s_0 on that axis
 The filtered feedforward and the pitch limit make V̇ = −Σ K s² + s_ψ P̂_ψ (a_f − ψ̈_r) + …: the
 Lyapunov argument of Theorem 1 then holds only up to these bounded perturbations.
 """
@@ -38,30 +39,7 @@ from ..errors import ConfigError
 from ..jit import njit
 from ..layout import Layout
 from ..validate import number, number_tuple
-from .autopilot import (
-    _BANDWIDTH,
-    _CMD,
-    _CMD_RATE,
-    _DIFFERENCE,
-    _FILTER,
-    _FILTERED,
-    _INPUTS,
-    _LIMIT,
-    _METHOD,
-    _NONE,
-    _PITCH_LIMIT,
-    _PREV,
-    _PREV_RATE,
-    _RATE_LIMIT,
-    _SATURATION,
-    _VIRTUAL,
-    AUTOPILOT,
-    DT,
-    MEMORY,
-    STARTED,
-    limit_u2,
-    realise,
-)
+from .autopilot import AUTOPILOT, DT, MEMORY, STARTED, cos_limit, limit_u2, realise_terms
 from .base import AutopilotController
 from .kinds import Kind
 
@@ -72,19 +50,25 @@ SIGNALS = (
 )  # fmt: skip
 #: Parameter vector: the autopilot block, the gains of Sec. 4.1, then the robust options: v1
 #: floor, pause flag, leakage, P̂ bounds, the low-pass coefficient a = e^{−ω dt} (0: off) and
-#: rate limit [rad/s³] on the ψ̈_r of the yaw feedforward, normalisation flag.
+#: rate limit [rad/s³] on the ψ̈_r of the yaw feedforward, normalisation flag, dead zone on
+#: |s| [rad/s].
 PARAMS = Layout(
     "adaptive parameters", AUTOPILOT, ("eta", 3), ("K", 3), ("gamma", 4), ("min_v1", 1),
     ("pause", 1), ("leakage", 1), ("p_min", 4), ("p_max", 4), ("feedforward_decay", 1),
-    ("feedforward_rate_limit", 1), ("normalized", 1),
+    ("feedforward_rate_limit", 1), ("normalized", 1), ("dead_zone", 1),
 )  # fmt: skip
 #: State: the pitch-command memory, P̂ (Eq. 10 order), the ψ̈_r of the yaw feedforward.
 STATE = Layout("adaptive state", MEMORY, ("p_hat", 4), ("feedforward", 1))
-_ETA, _K, _GAMMA, _VMIN, _PAUSE, _LEAK, _PLO, _PHI, _FFA, _FFR, _NORM = (
+_ETA, _K, _GAMMA, _VMIN, _PAUSE, _LEAK, _PLO, _PHI, _FFA, _FFR, _NORM, _DEAD = (
     PARAMS.at(f) for f in PARAMS.names[len(AUTOPILOT.names) :]
 )
 _PHAT, _FF = STATE.at("p_hat"), STATE.at("feedforward")
-_MEMORY = MEMORY.size
+_STATE_SIZE, _N_SIGNALS = STATE.size, len(SIGNALS)
+if STATE.names[: MEMORY.size] != MEMORY.names or STATE.names[MEMORY.size :] != [
+    "p_hat",
+    "feedforward",
+]:
+    raise ImportError("adaptive_law builds the STATE tuple in MEMORY, p_hat, feedforward order")
 
 
 @njit(cache=True, inline="always")
@@ -99,275 +83,95 @@ def roll_yaw_model(eps, psi, d_eps, d_psi, r, eta_e, eta_p):
 
 
 @njit(cache=True, inline="always")
-def yaw_feedforward(dd_psi_r, decay, step, state, at):
+def feedforward_terms(dd_psi_r, decay, step, previous, started):
     """ψ̈_r of the yaw feedforward low-passed (a_k = decay·a_{k−1} + (1 − decay)·ψ̈_r) and
-    limited to ±``step`` per sample, from its first value; ``state[at]`` holds a_{k−1} and
-    the pitch-command memory's flag says whether a sample came before (decay 0 and step inf:
-    ψ̈_r itself)."""
-    value = dd_psi_r
-    if state[STARTED] != 0.0:
-        value = decay * state[at] + (1.0 - decay) * value
-        value = min(max(value, state[at] - step), state[at] + step)
+    limited to ±``step`` per sample from ``previous`` = a_{k−1}, or ψ̈_r itself on the first
+    sample (``started`` false; decay 0 and step inf: ψ̈_r itself). Branch-free."""
+    value = decay * previous + (1.0 - decay) * dd_psi_r
+    value = min(max(value, previous - step), previous + step)
+    return value if started else dd_psi_r
+
+
+@njit(cache=True, inline="always")
+def yaw_feedforward(dd_psi_r, decay, step, state, at):
+    """``feedforward_terms`` with a_{k−1} in ``state[at]`` (updated) and the pitch-command
+    memory's flag saying whether a sample came before."""
+    value = feedforward_terms(dd_psi_r, decay, step, state[at], state[STARTED] != 0.0)
     state[at] = value
     return value
 
 
-@njit(cache=True)
-def adaptive_step(params, state, y, r, signals):
-    """One sample of the controller: returns (u1, u2), updates ``state`` and writes ``signals``."""
-    eps, psi, theta, d_eps, d_psi, d_theta = y[0], y[1], y[2], y[3], y[4], y[5]
-    eta_e, eta_p, eta_t = params[_ETA], params[_ETA + 1], params[_ETA + 2]
-    dt = params[DT]
-    s_e, s_p, dd_eps_r, dd_psi_r = roll_yaw_model(eps, psi, d_eps, d_psi, r, eta_e, eta_p)
-    reg_g = -vmath.cos(eps)
+@njit(cache=True, inline="always")
+def adaptive_law(P, S, y, r, cos_eps, cos_max):
+    """One sample of the controller on scalars and tuples: parameters P (``PARAMS``, an array
+    or a tuple), state S (the ``STATE`` tuple), measured state y and reference row r
+    (6-tuples), cos ε and cos θ_max (``autopilot.cos_limit``). Returns (u1, u2, the new state
+    tuple, the signals tuple in ``SIGNALS`` order). Branch-free, so a loop over lanes that
+    inlines it vectorises (``sim.lanes``); ``adaptive_step`` runs it on arrays."""
+    eps, psi, theta, d_eps, d_psi, d_theta = y
+    eta_t, dt = P[_ETA + 2], P[DT]
+    s_e, s_p, dd_eps_r, dd_psi_r = roll_yaw_model(eps, psi, d_eps, d_psi, r, P[_ETA],
+                                                  P[_ETA + 1])  # fmt: skip
+    reg_g = -cos_eps
+    p0, p1, p2, p3 = S[_PHAT], S[_PHAT + 1], S[_PHAT + 2], S[_PHAT + 3]
     # Control law (11a, 11b), then saturation, Eqs. 5-6 and the pitch command.
-    v1 = dd_eps_r * state[_PHAT] + reg_g * state[_PHAT + 1] - params[_K] * s_e
-    dd_psi_f = yaw_feedforward(dd_psi_r, params[_FFA], params[_FFR] * dt, state, _FF)
-    v2 = dd_psi_f * state[_PHAT + 2] - params[_K + 1] * s_p
-    v1 = max(v1, params[_VMIN])  # thrust floor (−inf in the paper)
-    v1, v2, u1, theta_star, th_c, dth_c, ddth_c, sat = realise(params, state[:_MEMORY], v1, v2, eps)
+    v1 = dd_eps_r * p0 + reg_g * p1 - P[_K] * s_e
+    dd_psi_f = feedforward_terms(dd_psi_r, P[_FFA], P[_FFR] * dt, S[_FF], S[STARTED] != 0.0)
+    v2 = dd_psi_f * p2 - P[_K + 1] * s_p
+    v1 = max(v1, P[_VMIN])  # thrust floor (−inf in the paper)
+    memory = (S[0], S[1], S[2], S[3], S[4])
+    v1, v2, u1, theta_star, th_c, dth_c, ddth_c, sat, memory = realise_terms(
+        P, memory, v1, v2, cos_eps, cos_max
+    )
     # Pitch loop on θ* (7c, 9c, 11c).
     e_t, de_t = theta - th_c, d_theta - dth_c
     s_t = de_t + eta_t * e_t
     dd_theta_r = ddth_c - eta_t * de_t
-    u2, sat = limit_u2(params, dd_theta_r * state[_PHAT + 3] - params[_K + 2] * s_t, sat)
-    signals[0], signals[1], signals[2], signals[3] = v1, v2, theta_star, sat
-    signals[4], signals[5], signals[6] = th_c, dth_c, ddth_c
-    signals[7], signals[8], signals[9] = s_e, s_p, s_t
-    for i in range(4):
-        signals[10 + i] = state[_PHAT + i]
+    u2, sat = limit_u2(P, dd_theta_r * p3 - P[_K + 2] * s_t, sat)
+    signals = (v1, v2, theta_star, sat, th_c, dth_c, ddth_c, s_e, s_p, s_t, p0, p1, p2, p3)
     # Adaptation law (12), forward Euler: the estimate used at this sample is P̂_k; robust
-    # options: paused while saturated, σ-leakage, projection onto [P_lo, P_hi].
-    if sat != 0.0 and params[_PAUSE] != 0.0:
-        return u1, u2
-    grad = (dd_eps_r * s_e, reg_g * s_e, dd_psi_r * s_p, dd_theta_r * s_t)
-    if params[_NORM] != 0.0:  # normalised gradient: Υ s / (1 + |Υ|²) per axis
-        n_e = 1.0 + dd_eps_r * dd_eps_r + reg_g * reg_g
-        n_p = 1.0 + dd_psi_r * dd_psi_r
-        n_t = 1.0 + dd_theta_r * dd_theta_r
-        grad = (grad[0] / n_e, grad[1] / n_e, grad[2] / n_p, grad[3] / n_t)
-    for i in range(4):
-        p = state[_PHAT + i] - dt * params[_GAMMA + i] * (
-            grad[i] + params[_LEAK] * state[_PHAT + i]
-        )
-        state[_PHAT + i] = min(max(p, params[_PLO + i]), params[_PHI + i])
-    return u1, u2
+    # options: paused while saturated, σ-leakage, projection onto [P_lo, P_hi], normalised
+    # gradient, dead zone.
+    hold = sat != 0.0 and P[_PAUSE] != 0.0
+    g0, g1, g2, g3 = dd_eps_r * s_e, reg_g * s_e, dd_psi_r * s_p, dd_theta_r * s_t
+    norm = P[_NORM] != 0.0  # normalised gradient: Υ s / (1 + |Υ|²) per axis
+    n_e = 1.0 + dd_eps_r * dd_eps_r + reg_g * reg_g
+    n_p = 1.0 + dd_psi_r * dd_psi_r
+    n_t = 1.0 + dd_theta_r * dd_theta_r
+    g0 = g0 / n_e if norm else g0
+    g1 = g1 / n_e if norm else g1
+    g2 = g2 / n_p if norm else g2
+    g3 = g3 / n_t if norm else g3
+    leak, dead = P[_LEAK], P[_DEAD]
+    q0 = min(max(p0 - dt * P[_GAMMA] * (g0 + leak * p0), P[_PLO]), P[_PHI])
+    q1 = min(max(p1 - dt * P[_GAMMA + 1] * (g1 + leak * p1), P[_PLO + 1]), P[_PHI + 1])
+    q2 = min(max(p2 - dt * P[_GAMMA + 2] * (g2 + leak * p2), P[_PLO + 2]), P[_PHI + 2])
+    q3 = min(max(p3 - dt * P[_GAMMA + 3] * (g3 + leak * p3), P[_PLO + 3]), P[_PHI + 3])
+    hold_e = hold or abs(s_e) < dead
+    hold_p = hold or abs(s_p) < dead
+    hold_t = hold or abs(s_t) < dead
+    state = memory + (p0 if hold_e else q0, p1 if hold_e else q1, p2 if hold_p else q2,
+                      p3 if hold_t else q3, dd_psi_f)  # fmt: skip
+    return u1, u2, state, signals
 
 
 @njit(cache=True, inline="always")
-def _clip(value, limit):
-    """``autopilot.clip`` as two selects."""
-    out = limit if value > limit else (-limit if value < -limit else value)
-    return out, 1.0 if (value > limit or value < -limit) else 0.0
+def _state(s):
+    return s[0], s[1], s[2], s[3], s[4], s[5], s[6], s[7], s[8], s[9]
 
 
-#: Lane form of the controller (``adaptive_step_lanes``): lanes per row and the rows of its
-#: flat work array.
-LANE_WIDTH = 16
-_LCP = 0
-_LST = _LCP + PARAMS.size
-_LY = _LST + STATE.size
-_LR = _LY + 6
-_LSIG = _LR + 6
-_LOUT = _LSIG + len(SIGNALS)
-_LCOS = _LOUT + 2
-LANE_ROWS = _LCOS + 1
-LANE_CP, LANE_ST, LANE_Y, LANE_R, LANE_SIG, LANE_OUT, LANE_COS = (
-    _LCP,
-    _LST,
-    _LY,
-    _LR,
-    _LSIG,
-    _LOUT,
-    _LCOS,
-)
-
-
-@njit(cache=True, error_model="numpy")
-def adaptive_step_lanes(W, lanes):
-    """``adaptive_step`` for every lane j of a block, in one loop over the lanes that LLVM
-    vectorises: the same operations in the same order, branches turned into selects, so
-    each lane gets ``adaptive_step``'s bits (``tests/test_lanes.py``).
-
-    ``W`` holds ``LANE_ROWS`` rows of ``LANE_WIDTH`` lanes, one flat array so that LLVM sees
-    one base pointer and constant distances between rows (no runtime alias checks): the
-    parameters (rows ``LANE_CP`` …), the state (``LANE_ST``, updated), the measured state
-    (``LANE_Y``), the reference row (``LANE_R``), the signals out (``LANE_SIG``), (u1, u2)
-    out (``LANE_OUT``) and cos of the pitch limit (``LANE_COS``, by ``math.cos`` as
-    ``realise``). ``lanes`` ≤ LANE_WIDTH lanes are computed. The caller checks
-    |ε| ≤ ``vmath.SINCOS_MAX`` (cos ε from ``vmath.sincos_core``).
-    """
-    for j in range(lanes):  # a trip count known at run time: the loop vectoriser
-        eps, psi, theta, d_eps, d_psi, d_theta = (
-            W[(_LY + 0) * LANE_WIDTH + j],
-            W[(_LY + 1) * LANE_WIDTH + j],
-            W[(_LY + 2) * LANE_WIDTH + j],
-            W[(_LY + 3) * LANE_WIDTH + j],
-            W[(_LY + 4) * LANE_WIDTH + j],
-            W[(_LY + 5) * LANE_WIDTH + j],
-        )
-        eta_e, eta_p, eta_t = (
-            W[(_LCP + _ETA) * LANE_WIDTH + j],
-            W[(_LCP + _ETA + 1) * LANE_WIDTH + j],
-            W[(_LCP + _ETA + 2) * LANE_WIDTH + j],
-        )
-        dt = W[(_LCP + DT) * LANE_WIDTH + j]
-        # roll_yaw_model
-        e_e, de_e = eps - W[(_LR + 0) * LANE_WIDTH + j], d_eps - W[(_LR + 2) * LANE_WIDTH + j]
-        e_p, de_p = psi - W[(_LR + 1) * LANE_WIDTH + j], d_psi - W[(_LR + 3) * LANE_WIDTH + j]
-        s_e = de_e + eta_e * e_e
-        s_p = de_p + eta_p * e_p
-        dd_eps_r, dd_psi_r = (
-            W[(_LR + 4) * LANE_WIDTH + j] - eta_e * de_e,
-            W[(_LR + 5) * LANE_WIDTH + j] - eta_p * de_p,
-        )
-        _, cos_eps = vmath.sincos_core(eps)
-        reg_g = -cos_eps
-        p0, p1, p2, p3 = (
-            W[(_LST + _PHAT) * LANE_WIDTH + j],
-            W[(_LST + _PHAT + 1) * LANE_WIDTH + j],
-            W[(_LST + _PHAT + 2) * LANE_WIDTH + j],
-            W[(_LST + _PHAT + 3) * LANE_WIDTH + j],
-        )
-        v1 = dd_eps_r * p0 + reg_g * p1 - W[(_LCP + _K) * LANE_WIDTH + j] * s_e
-        # yaw_feedforward
-        started = W[(_LST + STARTED) * LANE_WIDTH + j] != 0.0
-        prev = W[(_LST + _FF) * LANE_WIDTH + j]
-        step = W[(_LCP + _FFR) * LANE_WIDTH + j] * dt
-        decay = W[(_LCP + _FFA) * LANE_WIDTH + j]
-        ff = decay * prev + (1.0 - decay) * dd_psi_r
-        ff = min(max(ff, prev - step), prev + step)
-        dd_psi_f = ff if started else dd_psi_r
-        W[(_LST + _FF) * LANE_WIDTH + j] = dd_psi_f
-        v2 = dd_psi_f * p2 - W[(_LCP + _K + 1) * LANE_WIDTH + j] * s_p
-        v1 = max(v1, W[(_LCP + _VMIN) * LANE_WIDTH + j])
-        # realise: saturation, Eqs. 5-6, pitch limit
-        limit, mode, pitch_limit = (
-            W[(_LCP + _LIMIT) * LANE_WIDTH + j],
-            W[(_LCP + _SATURATION) * LANE_WIDTH + j],
-            W[(_LCP + _PITCH_LIMIT) * LANE_WIDTH + j],
-        )
-        c1, f1 = _clip(v1, limit)
-        c2, f2 = _clip(v2, limit)
-        virtual = mode == _VIRTUAL
-        v1 = c1 if virtual else v1
-        v2 = c2 if virtual else v2
-        sat = max(f1, f2) if virtual else 0.0
-        zero = v1 == 0.0
-        safe_v1 = 1.0 if zero else v1
-        u1 = math.copysign(math.sqrt(v1 * v1 + v2 * v2 / (cos_eps * cos_eps)), v1)
-        theta_star = vmath.atan(v2 / (cos_eps * safe_v1))
-        at_zero = 0.0 if v2 == 0.0 else math.copysign(0.5 * math.pi, v2)
-        u1 = 0.0 if zero else u1
-        theta_star = at_zero if zero else theta_star
-        over = abs(theta_star) > pitch_limit
-        u1 = v1 / W[_LCOS * LANE_WIDTH + j] if over else u1
-        theta_star = math.copysign(pitch_limit, theta_star) if over else theta_star
-        cu1, fu1 = _clip(u1, limit)
-        inputs = mode == _INPUTS
-        u1 = cu1 if inputs else u1
-        sat = fu1 if inputs else sat
-        # pitch_command
-        method = W[(_LCP + _METHOD) * LANE_WIDTH + j]
-        first = not started
-        W[(_LST + STARTED) * LANE_WIDTH + j] = 1.0
-        prev_t, prev_rate = (
-            W[(_LST + _PREV) * LANE_WIDTH + j],
-            W[(_LST + _PREV_RATE) * LANE_WIDTH + j],
-        )
-        rate = 0.0 if first else (theta_star - prev_t) / dt
-        accel = 0.0 if first else (rate - prev_rate) / dt
-        pos = theta_star if first else W[(_LST + _CMD) * LANE_WIDTH + j]
-        vel = 0.0 if first else W[(_LST + _CMD_RATE) * LANE_WIDTH + j]
-        w = W[(_LCP + _BANDWIDTH) * LANE_WIDTH + j]
-        f_accel = w * w * (theta_star - pos) - 2.0 * w * vel
-        f = _FILTER
-        cmd = (
-            W[(_LCP + f) * LANE_WIDTH + j] * pos
-            + W[(_LCP + f + 1) * LANE_WIDTH + j] * vel
-            + W[(_LCP + f + 4) * LANE_WIDTH + j] * theta_star
-        )
-        cmd_rate = (
-            W[(_LCP + f + 2) * LANE_WIDTH + j] * pos
-            + W[(_LCP + f + 3) * LANE_WIDTH + j] * vel
-            + W[(_LCP + f + 5) * LANE_WIDTH + j] * theta_star
-        )
-        cmd_rate = min(
-            max(cmd_rate, -W[(_LCP + _RATE_LIMIT) * LANE_WIDTH + j]),
-            W[(_LCP + _RATE_LIMIT) * LANE_WIDTH + j],
-        )
-        difference, filtered = method == _DIFFERENCE, method == _FILTERED
-        W[(_LST + _PREV) * LANE_WIDTH + j] = theta_star if difference else prev_t
-        W[(_LST + _PREV_RATE) * LANE_WIDTH + j] = rate if difference else prev_rate
-        W[(_LST + _CMD) * LANE_WIDTH + j] = cmd if filtered else W[(_LST + _CMD) * LANE_WIDTH + j]
-        W[(_LST + _CMD_RATE) * LANE_WIDTH + j] = (
-            cmd_rate if filtered else W[(_LST + _CMD_RATE) * LANE_WIDTH + j]
-        )
-        th_c = pos if filtered else theta_star
-        dth_c = rate if difference else (vel if filtered else 0.0)
-        ddth_c = accel if difference else (f_accel if filtered else 0.0)
-        # pitch loop and limit_u2
-        e_t, de_t = theta - th_c, d_theta - dth_c
-        s_t = de_t + eta_t * e_t
-        dd_theta_r = ddth_c - eta_t * de_t
-        u2 = dd_theta_r * p3 - W[(_LCP + _K + 2) * LANE_WIDTH + j] * s_t
-        cu2, fu2 = _clip(u2, limit)
-        clipping = mode != _NONE
-        u2 = cu2 if clipping else u2
-        sat = max(sat, fu2) if clipping else sat
-        (
-            W[(_LSIG + 0) * LANE_WIDTH + j],
-            W[(_LSIG + 1) * LANE_WIDTH + j],
-            W[(_LSIG + 2) * LANE_WIDTH + j],
-            W[(_LSIG + 3) * LANE_WIDTH + j],
-        ) = v1, v2, theta_star, sat
-        (
-            W[(_LSIG + 4) * LANE_WIDTH + j],
-            W[(_LSIG + 5) * LANE_WIDTH + j],
-            W[(_LSIG + 6) * LANE_WIDTH + j],
-        ) = th_c, dth_c, ddth_c
-        (
-            W[(_LSIG + 7) * LANE_WIDTH + j],
-            W[(_LSIG + 8) * LANE_WIDTH + j],
-            W[(_LSIG + 9) * LANE_WIDTH + j],
-        ) = s_e, s_p, s_t
-        (
-            W[(_LSIG + 10) * LANE_WIDTH + j],
-            W[(_LSIG + 11) * LANE_WIDTH + j],
-            W[(_LSIG + 12) * LANE_WIDTH + j],
-            W[(_LSIG + 13) * LANE_WIDTH + j],
-        ) = p0, p1, p2, p3
-        W[(_LOUT + 0) * LANE_WIDTH + j], W[(_LOUT + 1) * LANE_WIDTH + j] = u1, u2
-        # adaptation (12)
-        hold = sat != 0.0 and W[(_LCP + _PAUSE) * LANE_WIDTH + j] != 0.0
-        g0, g1, g2, g3 = dd_eps_r * s_e, reg_g * s_e, dd_psi_r * s_p, dd_theta_r * s_t
-        norm = W[(_LCP + _NORM) * LANE_WIDTH + j] != 0.0
-        n_e = 1.0 + dd_eps_r * dd_eps_r + reg_g * reg_g
-        n_p = 1.0 + dd_psi_r * dd_psi_r
-        n_t = 1.0 + dd_theta_r * dd_theta_r
-        g0 = g0 / n_e if norm else g0
-        g1 = g1 / n_e if norm else g1
-        g2 = g2 / n_p if norm else g2
-        g3 = g3 / n_t if norm else g3
-        leak = W[(_LCP + _LEAK) * LANE_WIDTH + j]
-        q0 = p0 - dt * W[(_LCP + _GAMMA) * LANE_WIDTH + j] * (g0 + leak * p0)
-        q1 = p1 - dt * W[(_LCP + _GAMMA + 1) * LANE_WIDTH + j] * (g1 + leak * p1)
-        q2 = p2 - dt * W[(_LCP + _GAMMA + 2) * LANE_WIDTH + j] * (g2 + leak * p2)
-        q3 = p3 - dt * W[(_LCP + _GAMMA + 3) * LANE_WIDTH + j] * (g3 + leak * p3)
-        q0 = min(max(q0, W[(_LCP + _PLO) * LANE_WIDTH + j]), W[(_LCP + _PHI) * LANE_WIDTH + j])
-        q1 = min(
-            max(q1, W[(_LCP + _PLO + 1) * LANE_WIDTH + j]), W[(_LCP + _PHI + 1) * LANE_WIDTH + j]
-        )
-        q2 = min(
-            max(q2, W[(_LCP + _PLO + 2) * LANE_WIDTH + j]), W[(_LCP + _PHI + 2) * LANE_WIDTH + j]
-        )
-        q3 = min(
-            max(q3, W[(_LCP + _PLO + 3) * LANE_WIDTH + j]), W[(_LCP + _PHI + 3) * LANE_WIDTH + j]
-        )
-        W[(_LST + _PHAT) * LANE_WIDTH + j] = p0 if hold else q0
-        W[(_LST + _PHAT + 1) * LANE_WIDTH + j] = p1 if hold else q1
-        W[(_LST + _PHAT + 2) * LANE_WIDTH + j] = p2 if hold else q2
-        W[(_LST + _PHAT + 3) * LANE_WIDTH + j] = p3 if hold else q3
+@njit(cache=True)
+def adaptive_step(params, state, y, r, signals):
+    """One sample of the controller (``adaptive_law``, cos ε from ``vmath``): returns (u1,
+    u2), updates ``state`` and writes ``signals``."""
+    u1, u2, new, sig = adaptive_law(params, _state(state), (y[0], y[1], y[2], y[3], y[4], y[5]),
+                                    (r[0], r[1], r[2], r[3], r[4], r[5]), vmath.cos(y[0]),
+                                    cos_limit(params))  # fmt: skip
+    for i in range(_STATE_SIZE):
+        state[i] = new[i]
+    for i in range(_N_SIGNALS):
+        signals[i] = sig[i]
+    return u1, u2
 
 
 @dataclass(frozen=True)
@@ -385,8 +189,9 @@ class AdaptiveController(AutopilotController):
     p_min / p_max, projection of P̂ onto a box (Eq. 10 order); feedforward_bandwidth ω_f
     [rad/s] and feedforward_rate_limit R_f [rad/s³], a low-pass and a rate limit on the ψ̈_r
     of the yaw feedforward Υ_ψ P̂_ψ (inf: off); normalized_gradient, the adaptation divided by
-    1 + |Υ|² per axis. ``name`` labels the configuration in results ("adaptive-robust" for
-    the registry's robust variant).
+    1 + |Υ|² per axis; dead_zone s_0 [rad/s], no adaptation of an axis's estimates while
+    |s| < s_0 on that axis (roll: P_ε,J and P_ε,G; 0: off). ``name`` labels the
+    configuration in results ("adaptive-robust" for the registry's robust variant).
     """
 
     eta: tuple[float, float, float] = (40.0, 12.0, 16.0)
@@ -401,6 +206,7 @@ class AdaptiveController(AutopilotController):
     feedforward_bandwidth: float = math.inf
     feedforward_rate_limit: float = math.inf
     normalized_gradient: bool = False
+    dead_zone: float = 0.0
     name: str = "adaptive"
 
     kind = Kind.ADAPTIVE
@@ -434,6 +240,8 @@ class AdaptiveController(AutopilotController):
             allow_inf=True,
         )  # fmt: skip
         object.__setattr__(self, "feedforward_rate_limit", rate)
+        dead = number(self.dead_zone, "adaptive dead_zone", nonneg=True)
+        object.__setattr__(self, "dead_zone", dead)
         if not isinstance(self.normalized_gradient, bool):
             raise ConfigError(
                 f"normalized_gradient must be true or false, got {self.normalized_gradient!r}"
@@ -446,7 +254,7 @@ class AdaptiveController(AutopilotController):
             leakage=self.leakage, p_min=self.p_min, p_max=self.p_max,
             feedforward_decay=math.exp(-self.feedforward_bandwidth * dt),
             feedforward_rate_limit=self.feedforward_rate_limit,
-            normalized=float(self.normalized_gradient),
+            normalized=float(self.normalized_gradient), dead_zone=self.dead_zone,
         )  # fmt: skip
         state = STATE.pack(**dict.fromkeys(MEMORY.names, 0.0), p_hat=self.p_hat0, feedforward=0.0)
         return self.kind, params, state

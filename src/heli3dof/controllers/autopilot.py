@@ -21,26 +21,28 @@ THETA_DERIVATIVES = ("difference", "filter", "zero")
 SATURATIONS = ("virtual", "inputs", "none")
 
 
+@njit(cache=True, inline="always")
+def thrust_pitch_terms(v1, v2, cos_eps):
+    """(u1, θ*) from the virtual inputs (Eqs. 5 and 6) [N, rad] and cos ε, branch-free (its
+    cases as selects; atan from ``vmath``)."""
+    zero = v1 == 0.0
+    u1 = math.copysign(math.sqrt(v1 * v1 + v2 * v2 / (cos_eps * cos_eps)), v1)
+    theta_star = vmath.atan(v2 / (cos_eps * (1.0 if zero else v1)))
+    at_zero = 0.0 if v2 == 0.0 else math.copysign(0.5 * math.pi, v2)
+    return (0.0 if zero else u1), (at_zero if zero else theta_star)
+
+
 @njit(cache=True)
 def thrust_and_pitch(v1, v2, eps):
-    """(u1, θ*) from the virtual inputs (Eqs. 5 and 6) [N, rad]; cos and atan from ``vmath``
-    (the lane kernel's controllers use the same, so both give the same bits)."""
-    cos_eps = vmath.cos(eps)
-    if v1 == 0.0:
-        theta_star = 0.0 if v2 == 0.0 else math.copysign(0.5 * math.pi, v2)
-        return 0.0, theta_star
-    u1 = math.copysign(math.sqrt(v1 * v1 + v2 * v2 / (cos_eps * cos_eps)), v1)
-    return u1, vmath.atan(v2 / (cos_eps * v1))
+    """(u1, θ*) from the virtual inputs (Eqs. 5 and 6) [N, rad]; cos from ``vmath``."""
+    return thrust_pitch_terms(v1, v2, vmath.cos(eps))
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def clip(value, limit):
     """``value`` limited to ±``limit``; returns (clipped value, 1.0 if clipped else 0.0)."""
-    if value > limit:
-        return limit, 1.0
-    if value < -limit:
-        return -limit, 1.0
-    return value, 0.0
+    out = limit if value > limit else (-limit if value < -limit else value)
+    return out, 1.0 if (value > limit or value < -limit) else 0.0
 
 
 def command_filter_matrices(bandwidth: float, dt: float) -> np.ndarray:
@@ -79,68 +81,108 @@ _DIFFERENCE, _FILTERED = THETA_DERIVATIVES.index("difference"), THETA_DERIVATIVE
 _VIRTUAL, _INPUTS, _NONE = (SATURATIONS.index(s) for s in ("virtual", "inputs", "none"))
 
 
+if MEMORY.names != ["theta_star", "dtheta_star", "started", "theta_cmd", "dtheta_cmd"]:
+    raise ImportError("autopilot: pitch_terms builds the MEMORY tuple in this order")
+
+
+@njit(cache=True, inline="always")
+def pitch_terms(a, theta_star, mem):
+    """Pitch command (θ_c, θ̇_c, θ̈_c) for the pitch loop from θ* at this sample, and the new
+    memory: ``a`` starts with AUTOPILOT (an array or a tuple), ``mem`` is the MEMORY tuple.
+    "difference": θ_c = θ*, derivatives by backward differences (zero at the first sample);
+    "filter": critically damped command filter, initialised at θ* on the first sample, its
+    rate limited to the rate limit; "zero": θ_c = θ*, derivatives zero. Branch-free."""
+    method, dt = a[_METHOD], a[DT]
+    prev, prev_rate, cmd0, cmd_rate0 = mem[_PREV], mem[_PREV_RATE], mem[_CMD], mem[_CMD_RATE]
+    first = mem[STARTED] == 0.0
+    rate = 0.0 if first else (theta_star - prev) / dt
+    accel = 0.0 if first else (rate - prev_rate) / dt
+    pos = theta_star if first else cmd0
+    vel = 0.0 if first else cmd_rate0
+    w, f = a[_BANDWIDTH], _FILTER
+    f_accel = w * w * (theta_star - pos) - 2.0 * w * vel
+    cmd = a[f] * pos + a[f + 1] * vel + a[f + 4] * theta_star
+    cmd_rate = a[f + 2] * pos + a[f + 3] * vel + a[f + 5] * theta_star
+    cmd_rate = min(max(cmd_rate, -a[_RATE_LIMIT]), a[_RATE_LIMIT])
+    difference, filtered = method == _DIFFERENCE, method == _FILTERED
+    mem = (theta_star if difference else prev, rate if difference else prev_rate, 1.0,
+           cmd if filtered else cmd0, cmd_rate if filtered else cmd_rate0)  # fmt: skip
+    th_c = pos if filtered else theta_star
+    dth_c = rate if difference else (vel if filtered else 0.0)
+    ddth_c = accel if difference else (f_accel if filtered else 0.0)
+    return th_c, dth_c, ddth_c, mem
+
+
+@njit(cache=True, inline="always")
+def _memory(mem):
+    return mem[0], mem[1], mem[2], mem[3], mem[4]
+
+
+@njit(cache=True, inline="always")
+def _store_memory(mem, values):
+    mem[0], mem[1], mem[2], mem[3], mem[4] = values
+
+
 @njit(cache=True)
 def pitch_command(params, theta_star, mem):
-    """Pitch command (θ_c, θ̇_c, θ̈_c) for the pitch loop from θ* at this sample.
+    """``pitch_terms`` on a parameter vector starting with AUTOPILOT; ``mem`` (MEMORY) is
+    updated in place."""
+    th_c, dth_c, ddth_c, values = pitch_terms(params, theta_star, _memory(mem))
+    _store_memory(mem, values)
+    return th_c, dth_c, ddth_c
 
-    ``params`` is a parameter vector starting with AUTOPILOT; ``mem`` (MEMORY) is updated in
-    place. "difference": θ_c = θ*, derivatives by backward differences (zero at the first
-    sample); "filter": critically damped command filter, initialised at θ* on the first
-    sample, its rate limited to the rate limit; "zero": θ_c = θ*, derivatives zero.
+
+@njit(cache=True, inline="always")
+def realise_terms(a, mem, v1, v2, cos_eps, cos_limit):
+    """Saturation, Eqs. 5–6 and the pitch command for the virtual inputs (v1, v2), given
+    cos ε and cos θ_max (``a``: AUTOPILOT first, ``mem``: the MEMORY tuple). Branch-free: the
+    placements and the pitch limit as selects.
+
+    With a pitch limit θ_max (inf in the paper), |θ*| is held at θ_max and u1 then realises
+    v1 alone (u1 = v1 / cos θ_max), so the yaw demand is what gives way.
+    Returns (v1, v2, u1, θ*, θ_c, θ̇_c, θ̈_c, saturated, memory) with v1, v2 as applied.
     """
-    method, dt = params[_METHOD], params[DT]
-    first = mem[STARTED] == 0.0
-    mem[STARTED] = 1.0
-    if method == _DIFFERENCE:
-        rate = 0.0 if first else (theta_star - mem[_PREV]) / dt
-        accel = 0.0 if first else (rate - mem[_PREV_RATE]) / dt
-        mem[_PREV], mem[_PREV_RATE] = theta_star, rate
-        return theta_star, rate, accel
-    if method == _FILTERED:
-        if first:
-            mem[_CMD], mem[_CMD_RATE] = theta_star, 0.0
-        pos, vel = mem[_CMD], mem[_CMD_RATE]
-        w = params[_BANDWIDTH]
-        accel = w * w * (theta_star - pos) - 2.0 * w * vel
-        f = _FILTER
-        mem[_CMD] = params[f] * pos + params[f + 1] * vel + params[f + 4] * theta_star
-        mem[_CMD_RATE] = params[f + 2] * pos + params[f + 3] * vel + params[f + 5] * theta_star
-        mem[_CMD_RATE] = min(max(mem[_CMD_RATE], -params[_RATE_LIMIT]), params[_RATE_LIMIT])
-        return pos, vel, accel
-    return theta_star, 0.0, 0.0
+    limit, mode, pitch_limit = a[_LIMIT], a[_SATURATION], a[_PITCH_LIMIT]
+    c1, f1 = clip(v1, limit)
+    c2, f2 = clip(v2, limit)
+    virtual = mode == _VIRTUAL
+    v1 = c1 if virtual else v1
+    v2 = c2 if virtual else v2
+    sat = max(f1, f2) if virtual else 0.0
+    u1, theta_star = thrust_pitch_terms(v1, v2, cos_eps)
+    over = abs(theta_star) > pitch_limit
+    u1 = v1 / cos_limit if over else u1
+    theta_star = math.copysign(pitch_limit, theta_star) if over else theta_star
+    cu1, fu1 = clip(u1, limit)
+    inputs = mode == _INPUTS
+    u1 = cu1 if inputs else u1
+    sat = fu1 if inputs else sat
+    th_c, dth_c, ddth_c, mem = pitch_terms(a, theta_star, mem)
+    return v1, v2, u1, theta_star, th_c, dth_c, ddth_c, sat, mem
+
+
+@njit(cache=True, inline="always")
+def cos_limit(params):
+    """cos θ_max of the pitch limit (1 when there is none: never used, and cos inf is NaN)."""
+    limit = params[_PITCH_LIMIT]
+    return math.cos(limit) if math.isfinite(limit) else 1.0
 
 
 @njit(cache=True)
 def realise(params, memory, v1, v2, eps):
-    """Saturation, Eqs. 5–6 and the pitch command for the virtual inputs (v1, v2).
-
-    With a pitch limit θ_max (inf in the paper), |θ*| is held at θ_max and u1 then realises
-    v1 alone (u1 = v1 / cos θ_max), so the yaw demand is what gives way.
-    Returns (v1, v2, u1, θ*, θ_c, θ̇_c, θ̈_c, saturated) with v1, v2 as applied.
-    """
-    limit, mode, pitch_limit = params[_LIMIT], params[_SATURATION], params[_PITCH_LIMIT]
-    sat = 0.0
-    if mode == _VIRTUAL:
-        v1, f1 = clip(v1, limit)
-        v2, f2 = clip(v2, limit)
-        sat = max(f1, f2)
-    u1, theta_star = thrust_and_pitch(v1, v2, eps)
-    if abs(theta_star) > pitch_limit:
-        theta_star = math.copysign(pitch_limit, theta_star)
-        u1 = v1 / math.cos(pitch_limit)
-    if mode == _INPUTS:
-        u1, sat = clip(u1, limit)
-    th_c, dth_c, ddth_c = pitch_command(params, theta_star, memory)
-    return v1, v2, u1, theta_star, th_c, dth_c, ddth_c, sat
+    """``realise_terms`` with cos ε from ``vmath``; ``memory`` (MEMORY) is updated in place.
+    Returns (v1, v2, u1, θ*, θ_c, θ̇_c, θ̈_c, saturated)."""
+    out = realise_terms(params, _memory(memory), v1, v2, vmath.cos(eps), cos_limit(params))
+    _store_memory(memory, out[8])
+    return out[0], out[1], out[2], out[3], out[4], out[5], out[6], out[7]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def limit_u2(params, u2, sat):
-    """u2 clipped unless saturation is 'none'; returns (u2, saturated)."""
-    if params[_SATURATION] != _NONE:
-        u2, f = clip(u2, params[_LIMIT])
-        sat = max(sat, f)
-    return u2, sat
+    """u2 clipped unless saturation is 'none'; returns (u2, saturated). Branch-free."""
+    clipped, f = clip(u2, params[_LIMIT])
+    on = params[_SATURATION] != _NONE
+    return (clipped if on else u2), (max(sat, f) if on else sat)
 
 
 @njit(cache=True)

@@ -35,7 +35,7 @@ import numpy as np
 
 from .. import vmath
 from ..errors import ConfigError
-from ..jit import njit
+from ..jit import njit, specialised
 from ..layout import Layout
 from ..validate import number, number_tuple
 from .params import GRAVITY, INV_J_EPS, INV_J_PSI, INV_J_THETA, PITCH_GAIN, ROLL_GAIN, YAW_GAIN
@@ -141,10 +141,17 @@ class PlantExtensions:
         )  # fmt: skip
 
 
+@njit(cache=True, inline="always")
+def rotor_forces(u1, u2):
+    """The rotor forces (F_f, F_b) [N] that give the thrust u1 = F_f + F_b and the
+    differential u2 = F_f − F_b [N]."""
+    return 0.5 * (u1 + u2), 0.5 * (u1 - u2)
+
+
 @njit(cache=True)
 def actuate(u1, u2, ext):
     """Commanded rotor forces (F_f, F_b) [N] within the motor limits, and 1.0 if clipped."""
-    f_front, f_back = 0.5 * (u1 + u2), 0.5 * (u1 - u2)
+    f_front, f_back = rotor_forces(u1, u2)
     lo, hi = ext[_FLO], ext[_FHI]
     clipped = 1.0 if (f_front < lo or f_front > hi or f_back < lo or f_back > hi) else 0.0
     return min(max(f_front, lo), hi), min(max(f_back, lo), hi), clipped
@@ -171,33 +178,58 @@ def friction(rate, viscous, coulomb, velocity):
     return viscous * rate + coulomb * vmath.tanh(rate / velocity)
 
 
-@njit(cache=True, inline="always")
-def _friction(rate, axis, ext):
-    return friction(rate, ext[_VISC + axis], ext[_COUL + axis], ext[_WS])
+def _make_rates(sincos, tag):
+    """``rates`` with sin and cos from ``sincos``: one definition, two builds (guarded, and
+    the unguarded core of the lane kernel, whose caller checks the range)."""
+
+    @njit(inline="always")
+    @specialised(tag)
+    def rates(z, cmd_front, cmd_back, t0, t1, t2, p, e):
+        """dz/dt (an 8-tuple) of the extended state z = (ε, ψ, θ, ε̇, ψ̇, θ̇, F_f, F_b) (a
+        tuple) with the rotor commands [N] and torques [N m] held, plant p (``params.VECTOR``)
+        and extensions e (``VECTOR``), arrays or tuples. The options as selects, no branch:
+        inlined into a loop over lanes, it vectorises."""
+        lag = e[_LAG]
+        lagging = lag > 0
+        f_front = z[6] if lagging else cmd_front
+        f_back = z[7] if lagging else cmd_back
+        u1, u2 = f_front + f_back, f_front - f_back
+        s_eps, c_eps = sincos(z[0])
+        s_theta, c_theta = sincos(z[2])
+        d_eps, d_psi, d_theta = z[3], z[4], z[5]
+        ws = e[_WS]
+        dd_eps = p[GRAVITY] * c_eps + p[ROLL_GAIN] * c_theta * u1
+        dd_eps += (t0 - friction(d_eps, e[_VISC], e[_COUL], ws)) * p[INV_J_EPS]
+        fr_psi = friction(d_psi, e[_VISC + 1], e[_COUL + 1], ws)
+        dd_psi = p[YAW_GAIN] * c_eps * s_theta * u1 + (t1 - fr_psi) * p[INV_J_PSI]
+        gyro = e[_GYRO] != 0.0
+        gyro_eps = dd_eps - (p[INV_J_EPS] / p[INV_J_PSI]) * s_eps * c_eps * d_psi * d_psi
+        gyro_psi = dd_psi / (c_eps * c_eps) + 2.0 * (s_eps / c_eps) * d_eps * d_psi
+        dd_eps = gyro_eps if gyro else dd_eps
+        dd_psi = gyro_psi if gyro else dd_psi
+        fr_theta = friction(d_theta, e[_VISC + 2], e[_COUL + 2], ws)
+        dd_theta = p[PITCH_GAIN] * u2 + (t2 - fr_theta) * p[INV_J_THETA]
+        r_front = (cmd_front - z[6]) / lag if lagging else 0.0
+        r_back = (cmd_back - z[7]) / lag if lagging else 0.0
+        return d_eps, d_psi, d_theta, dd_eps, dd_psi, dd_theta, r_front, r_back
+
+    return rates
 
 
-@njit(cache=True)
+rates_guarded = _make_rates(vmath.sincos, 0)
+rates_core = _make_rates(vmath.sincos_core, 1)
+
+
+@njit(cache=True, error_model="numpy")
 def derivatives(z, cmd_front, cmd_back, tau, p, ext, out):
     """d/dt of the extended state z = [ε, ψ, θ, ε̇, ψ̇, θ̇, F_f, F_b] into ``out`` (8,)."""
-    eps, theta, d_eps, d_psi, d_theta = z[0], z[2], z[3], z[4], z[5]
-    lag = ext[_LAG]
-    f_front, f_back = (z[6], z[7]) if lag > 0 else (cmd_front, cmd_back)
-    u1, u2 = f_front + f_back, f_front - f_back
-    s_eps, c_eps = vmath.sincos(eps)
-    s_theta, c_theta = vmath.sincos(theta)
-    dd_eps = p[GRAVITY] * c_eps + p[ROLL_GAIN] * c_theta * u1
-    dd_eps += (tau[0] - _friction(d_eps, 0, ext)) * p[INV_J_EPS]
-    dd_psi = p[YAW_GAIN] * c_eps * s_theta * u1 + (tau[1] - _friction(d_psi, 1, ext)) * p[INV_J_PSI]
-    if ext[_GYRO] != 0.0:
-        dd_eps -= (p[INV_J_EPS] / p[INV_J_PSI]) * s_eps * c_eps * d_psi * d_psi
-        dd_psi = dd_psi / (c_eps * c_eps) + 2.0 * (s_eps / c_eps) * d_eps * d_psi
-    out[0], out[1], out[2] = d_eps, d_psi, d_theta
-    out[3], out[4] = dd_eps, dd_psi
-    out[5] = p[PITCH_GAIN] * u2 + (tau[2] - _friction(d_theta, 2, ext)) * p[INV_J_THETA]
-    if lag > 0:
-        out[6], out[7] = (cmd_front - z[6]) / lag, (cmd_back - z[7]) / lag
-    else:
-        out[6] = out[7] = 0.0
+    r = rates_guarded(_tuple8(z), cmd_front, cmd_back, tau[0], tau[1], tau[2], p, ext)
+    out[0], out[1], out[2], out[3], out[4], out[5], out[6], out[7] = r
+
+
+@njit(cache=True, inline="always")
+def _tuple8(z):
+    return z[0], z[1], z[2], z[3], z[4], z[5], z[6], z[7]
 
 
 @njit(cache=True, inline="always")
@@ -221,21 +253,72 @@ def apply_stops(z, ext):
                                       ext[at + 2], ext[_RESTITUTION])  # fmt: skip
 
 
-@njit(cache=True)
-def rk4_step_extended(z, cmd_front, cmd_back, tau, p, ext, h, work):
+@njit(cache=True, inline="always")
+def _stage(z, c, r):
+    """z + c r of two 8-tuples (the RK4 stage state)."""
+    return (z[0] + c * r[0], z[1] + c * r[1], z[2] + c * r[2], z[3] + c * r[3],
+            z[4] + c * r[4], z[5] + c * r[5], z[6] + c * r[6], z[7] + c * r[7])  # fmt: skip
+
+
+@njit(cache=True, inline="always")
+def _update(z, w, r1, r2, r3, r4):
+    """The RK4 update z + w (r1 + 2 r2 + 2 r3 + r4) of 8-tuples (constant indices only: a
+    tuple index passed as an argument compiles to a call, and a loop over lanes stays
+    scalar)."""
+    return (
+        z[0] + w * (r1[0] + 2.0 * r2[0] + 2.0 * r3[0] + r4[0]),
+        z[1] + w * (r1[1] + 2.0 * r2[1] + 2.0 * r3[1] + r4[1]),
+        z[2] + w * (r1[2] + 2.0 * r2[2] + 2.0 * r3[2] + r4[2]),
+        z[3] + w * (r1[3] + 2.0 * r2[3] + 2.0 * r3[3] + r4[3]),
+        z[4] + w * (r1[4] + 2.0 * r2[4] + 2.0 * r3[4] + r4[4]),
+        z[5] + w * (r1[5] + 2.0 * r2[5] + 2.0 * r3[5] + r4[5]),
+        z[6] + w * (r1[6] + 2.0 * r2[6] + 2.0 * r3[6] + r4[6]),
+        z[7] + w * (r1[7] + 2.0 * r2[7] + 2.0 * r3[7] + r4[7]),
+    )
+
+
+@njit(cache=True, inline="always")
+def _bad_angles(z):
+    """How many of ε, θ of the stage state z are outside the core sin/cos range."""
+    return (1 if abs(z[0]) > vmath.SINCOS_MAX else 0) + (1 if abs(z[2]) > vmath.SINCOS_MAX else 0)
+
+
+def _make_rk4(rates, tag):
+    """``rk4`` on the derivatives ``rates``: one definition, two builds."""
+
+    @njit(inline="always")
+    @specialised(tag)
+    def rk4_extended(z, cmd_front, cmd_back, t0, t1, t2, p, e, h):
+        """One classic RK4 step of ``h`` [s] from the extended state tuple z (commands [N]
+        and torques [N m] held; plant p, extensions e), then the joint stops; returns (the
+        new state tuple, how many sin/cos arguments were outside the core's range)."""
+        k = 0.5 * h
+        r1 = rates(z, cmd_front, cmd_back, t0, t1, t2, p, e)
+        z2 = _stage(z, k, r1)
+        r2 = rates(z2, cmd_front, cmd_back, t0, t1, t2, p, e)
+        z3 = _stage(z, k, r2)
+        r3 = rates(z3, cmd_front, cmd_back, t0, t1, t2, p, e)
+        z4 = _stage(z, h, r3)
+        r4 = rates(z4, cmd_front, cmd_back, t0, t1, t2, p, e)
+        eps, psi, theta, d_eps, d_psi, d_theta, f_front, f_back = _update(z, h / 6.0, r1, r2,
+                                                                          r3, r4)  # fmt: skip
+        rest, ro, pi = e[_RESTITUTION], _ROLL_STOPS, _PITCH_STOPS
+        eps, d_eps = stop(eps, d_eps, e[ro], e[ro + 1], e[ro + 2], rest)
+        theta, d_theta = stop(theta, d_theta, e[pi], e[pi + 1], e[pi + 2], rest)
+        bad = _bad_angles(z) + _bad_angles(z2) + _bad_angles(z3) + _bad_angles(z4)
+        return (eps, psi, theta, d_eps, d_psi, d_theta, f_front, f_back), bad
+
+    return rk4_extended
+
+
+rk4_extended_guarded = _make_rk4(rates_guarded, 0)
+rk4_extended_core = _make_rk4(rates_core, 1)
+
+
+@njit(cache=True, error_model="numpy")
+def rk4_step_extended(z, cmd_front, cmd_back, tau, p, ext, h, work=None):
     """One classic RK4 step of ``h`` [s] on z (8,) in place (commands and τ held), then the
-    joint stops; ``work`` is (5, 8) scratch."""
-    k1, k2, k3, k4, zs = work[0], work[1], work[2], work[3], work[4]
-    derivatives(z, cmd_front, cmd_back, tau, p, ext, k1)
-    for i in range(8):
-        zs[i] = z[i] + 0.5 * h * k1[i]
-    derivatives(zs, cmd_front, cmd_back, tau, p, ext, k2)
-    for i in range(8):
-        zs[i] = z[i] + 0.5 * h * k2[i]
-    derivatives(zs, cmd_front, cmd_back, tau, p, ext, k3)
-    for i in range(8):
-        zs[i] = z[i] + h * k3[i]
-    derivatives(zs, cmd_front, cmd_back, tau, p, ext, k4)
-    for i in range(8):
-        z[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
-    apply_stops(z, ext)
+    joint stops (``rk4_extended_guarded``; ``work``: unused, for callers that pass scratch)."""
+    out, _ = rk4_extended_guarded(_tuple8(z), cmd_front, cmd_back, tau[0], tau[1], tau[2], p,
+                                  ext, h)  # fmt: skip
+    z[0], z[1], z[2], z[3], z[4], z[5], z[6], z[7] = out

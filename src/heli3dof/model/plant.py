@@ -16,7 +16,7 @@ import math
 import numpy as np
 
 from .. import vmath
-from ..jit import njit
+from ..jit import njit, specialised
 from .params import (
     GRAVITY,
     INV_J_EPS,
@@ -76,43 +76,88 @@ def _rotate(c0, s0, angle0, d):
     return rotate_small(c0, s0, d)
 
 
+def _make_rk4(sincos, rotate, tag):
+    """``rk4`` with the trigonometric functions ``sincos`` (at the step's start) and ``rotate``
+    (at the stages); one definition, two builds: guarded (``rk4_step``) and the unguarded
+    cores (the lane kernel ``sim.lanes``, which counts the arguments outside their range)."""
+
+    @njit(inline="always")
+    @specialised(tag)
+    def rk4(x, c, h):
+        """One RK4 step of ``h`` [s] of Eq. 1 from the state tuple x (6) with the held terms
+        c (``held_terms``); returns (the new state tuple, how many trigonometric arguments
+        were outside the unguarded cores' range).
+
+        With u and τ held, θ̈ is constant over the step, so only ε̈ and ψ̈ are re-evaluated;
+        the trigonometric functions at the stages come from those at the step's start by
+        ``rotate``, which saves four of every five evaluations. Scalars and tuples only, no
+        branch: inlined into a loop over lanes, it vectorises."""
+        c_g, c_eps, c_psi, t_eps, t_psi, ddt = c
+        e0, s0, t0, de0, ds0, dt0 = x
+        se0, ce0 = sincos(e0)
+        st0, ct0 = sincos(t0)
+        k = 0.5 * h
+        a1 = c_g * ce0 + c_eps * ct0 + t_eps
+        b1 = c_psi * ce0 * st0 + t_psi
+        de2, ds2, dt2 = de0 + k * a1, ds0 + k * b1, dt0 + k * ddt
+        ce, _ = rotate(ce0, se0, e0, k * de0)
+        ct, st = rotate(ct0, st0, t0, k * dt0)
+        a2, b2 = c_g * ce + c_eps * ct + t_eps, c_psi * ce * st + t_psi
+        de3, ds3 = de0 + k * a2, ds0 + k * b2
+        ce, _ = rotate(ce0, se0, e0, k * de2)
+        ct, st = rotate(ct0, st0, t0, k * dt2)
+        a3, b3 = c_g * ce + c_eps * ct + t_eps, c_psi * ce * st + t_psi
+        de4, ds4, dt4 = de0 + h * a3, ds0 + h * b3, dt0 + h * ddt
+        ce, _ = rotate(ce0, se0, e0, h * de3)
+        ct, st = rotate(ct0, st0, t0, h * dt2)
+        a4, b4 = c_g * ce + c_eps * ct + t_eps, c_psi * ce * st + t_psi
+        w = h / 6.0
+        out = (
+            e0 + w * (de0 + 2.0 * de2 + 2.0 * de3 + de4),
+            s0 + w * (ds0 + 2.0 * ds2 + 2.0 * ds3 + ds4),
+            t0 + w * (dt0 + 4.0 * dt2 + dt4),
+            de0 + w * (a1 + 2.0 * a2 + 2.0 * a3 + a4),
+            ds0 + w * (b1 + 2.0 * b2 + 2.0 * b3 + b4),
+            dt0 + h * ddt,
+        )
+        bad = _bad(e0, k * de0) + _bad(t0, k * dt0) + _bad(e0, k * de2) + _bad(t0, k * dt2)
+        return out, bad + _bad(e0, h * de3) + _bad(t0, h * dt2)
+
+    return rk4
+
+
+@njit(cache=True, inline="always")
+def _bad(angle, d):
+    """1 if the core sin/cos at ``angle`` or the rotation by ``d`` is outside its range."""
+    return 1 if abs(angle) > vmath.SINCOS_MAX or abs(d) > ROTATE_MAX else 0
+
+
+@njit(cache=True, inline="always")
+def _rotate_core(c0, s0, angle0, d):
+    return rotate_small(c0, s0, d)
+
+
+#: ``_make_rk4``'s two builds: the guarded one and the cores' (valid when it returns bad = 0).
+rk4_guarded = _make_rk4(vmath.sincos, _rotate, 0)
+rk4_core = _make_rk4(vmath.sincos_core, _rotate_core, 1)
+
+
+@njit(cache=True, inline="always")
+def held_terms(u1, u2, t0, t1, t2, p):
+    """The terms RK4 holds over a sample, from the inputs u1, u2 [N], torques t0, t1, t2 [N m]
+    and the plant p (``params.VECTOR``, an array or a tuple): (G/J_ε, L_a u1/J_ε, L_a u1/J_ψ,
+    τ_ε/J_ε, τ_ψ/J_ψ, θ̈)."""
+    return (p[GRAVITY], p[ROLL_GAIN] * u1, p[YAW_GAIN] * u1, t0 * p[INV_J_EPS],
+            t1 * p[INV_J_PSI], p[PITCH_GAIN] * u2 + t2 * p[INV_J_THETA])  # fmt: skip
+
+
 @njit(cache=True)
 def rk4_step(x, u1, u2, tau, p, h):
-    """Advance the state ``x`` (6,) in place by one RK4 step of ``h`` seconds, u and τ held.
-
-    With u and τ held, θ̈ is constant over the step, so only ε̈ and ψ̈ are re-evaluated; the
-    trigonometric functions at the stages come from those at the step's start (``_rotate``),
-    and those from ``vmath.sincos`` (the lane kernel evaluates the same arithmetic in SIMD
-    lanes, so both give the same bits).
-    """
-    c_g, c_eps, c_psi = p[GRAVITY], p[ROLL_GAIN] * u1, p[YAW_GAIN] * u1
-    t_eps, t_psi = tau[0] * p[INV_J_EPS], tau[1] * p[INV_J_PSI]
-    ddt = p[PITCH_GAIN] * u2 + tau[2] * p[INV_J_THETA]
-    e0, s0, t0, de0, ds0, dt0 = x[0], x[1], x[2], x[3], x[4], x[5]
-    se0, ce0 = vmath.sincos(e0)
-    st0, ct0 = vmath.sincos(t0)
-    k = 0.5 * h
-    a1 = c_g * ce0 + c_eps * ct0 + t_eps
-    b1 = c_psi * ce0 * st0 + t_psi
-    de2, ds2, dt2 = de0 + k * a1, ds0 + k * b1, dt0 + k * ddt
-    ce, _ = _rotate(ce0, se0, e0, k * de0)
-    ct, st = _rotate(ct0, st0, t0, k * dt0)
-    a2, b2 = c_g * ce + c_eps * ct + t_eps, c_psi * ce * st + t_psi
-    de3, ds3 = de0 + k * a2, ds0 + k * b2
-    ce, _ = _rotate(ce0, se0, e0, k * de2)
-    ct, st = _rotate(ct0, st0, t0, k * dt2)
-    a3, b3 = c_g * ce + c_eps * ct + t_eps, c_psi * ce * st + t_psi
-    de4, ds4, dt4 = de0 + h * a3, ds0 + h * b3, dt0 + h * ddt
-    ce, _ = _rotate(ce0, se0, e0, h * de3)
-    ct, st = _rotate(ct0, st0, t0, h * dt2)
-    a4, b4 = c_g * ce + c_eps * ct + t_eps, c_psi * ce * st + t_psi
-    w = h / 6.0
-    x[0] = e0 + w * (de0 + 2.0 * de2 + 2.0 * de3 + de4)
-    x[1] = s0 + w * (ds0 + 2.0 * ds2 + 2.0 * ds3 + ds4)
-    x[2] = t0 + w * (dt0 + 4.0 * dt2 + dt4)
-    x[3] = de0 + w * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
-    x[4] = ds0 + w * (b1 + 2.0 * b2 + 2.0 * b3 + b4)
-    x[5] = dt0 + h * ddt
+    """Advance the state ``x`` (6,) in place by one RK4 step of ``h`` seconds, u and τ held
+    (``rk4_guarded``: sin and cos from ``vmath``, so the lane kernel gets the same bits)."""
+    c = held_terms(u1, u2, tau[0], tau[1], tau[2], p)
+    y, _ = rk4_guarded((x[0], x[1], x[2], x[3], x[4], x[5]), c, h)
+    x[0], x[1], x[2], x[3], x[4], x[5] = y
 
 
 def rhs(x, u, p: HeliParams, tau=(0.0, 0.0, 0.0)) -> np.ndarray:

@@ -32,7 +32,7 @@ from ..jit import njit, prange, specialised
 from ..layout import Layout
 from ..model.disturbances import JUMP, WINDOW
 from ..model.extensions import VECTOR as EXTENSIONS
-from ..model.extensions import apply_stops, command_rotors, rk4_step_extended
+from ..model.extensions import apply_stops, command_rotors, rk4_step_extended, rotor_forces
 from ..model.plant import rk4_step
 from ..model.sensors import sense, sensor_buffers
 from .metrics import N_METRICS, tracking_metrics
@@ -223,7 +223,8 @@ def _torques(tau, k, torques):
 def _advance_ideal(z, k, u1, u2, torques, p, h, substeps, tau, aux):
     """``_advance`` with every extension off: the paper's Eq. 1 integrator advances x."""
     _torques(tau, k, torques)
-    aux[0], aux[1], aux[2] = 0.5 * (u1 + u2), 0.5 * (u1 - u2), 0.0
+    aux[0], aux[1] = rotor_forces(u1, u2)
+    aux[2] = 0.0
     x = z[:6]
     for _ in range(substeps):
         rk4_step(x, u1, u2, tau, p, h)

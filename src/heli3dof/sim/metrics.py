@@ -4,7 +4,9 @@
     σ_c = ∫ (v1² + v2² + u2²) dt                     (exact for the zero-order-held inputs)
 
 ``tracking_metrics`` is compiled: the batch engine computes it per run inside its loop, and
-``analysis.metrics`` calls it on a ``SimResult``, so both give the same numbers.
+``analysis.metrics`` calls it on a ``SimResult``, so both give the same numbers. The lane
+batch (``sim.lanes``), which keeps no series, makes the same additions in the same order
+sample by sample (``accumulate``, ``finish``).
 """
 
 from __future__ import annotations
@@ -55,3 +57,41 @@ def tracking_metrics(dt, X, U, SIG, clipped, ref, n, out):
         out[9 + a] = math.sqrt(out[a] / span)
     out[12] = sat / (n - 1)
     out[13] = motor / (n - 1)
+
+
+@njit(cache=True, inline="always")
+def accumulate(acc, pend, j, k, dt, e0, e1, e2, v1, v2, u2, sat, clipped):
+    """Sample k of run j is recorded: add sample k − 1's terms (held in ``pend`` (·, 8)) to
+    the sums ``acc`` (·, 14) and hold sample k's (errors [rad], v1, v2, u2 [N], the
+    saturation and motor-clipping flags): ``tracking_metrics``'s additions in its order (the
+    last sample's weight is known only when the run ends, hence the one-sample delay)."""
+    if k > 0:
+        w = 0.5 * dt if k == 1 else dt
+        for a in range(3):
+            acc[j, a] += w * pend[j, a] * pend[j, a]
+        for a in range(3, 6):
+            acc[j, a] += dt * pend[j, a] * pend[j, a]
+        acc[j, 12] += pend[j, 6]
+        acc[j, 13] += pend[j, 7]
+    acc[j, 6] = max(acc[j, 6], abs(e0))
+    acc[j, 7] = max(acc[j, 7], abs(e1))
+    acc[j, 8] = max(acc[j, 8], abs(e2))
+    pend[j, 0], pend[j, 1], pend[j, 2] = e0, e1, e2
+    pend[j, 3], pend[j, 4], pend[j, 5], pend[j, 6], pend[j, 7] = v1, v2, u2, sat, clipped
+
+
+@njit(cache=True, inline="always")
+def finish(acc, pend, j, n_rec, dt, out):
+    """``tracking_metrics`` of run j of ``n_rec`` recorded samples from its sums."""
+    out[:] = np.nan
+    if n_rec < 2:
+        return
+    for a in range(3):
+        acc[j, a] += 0.5 * dt * pend[j, a] * pend[j, a]
+    span = (n_rec - 1) * dt
+    for a in range(9):
+        out[a] = acc[j, a]
+    for a in range(3):
+        out[9 + a] = math.sqrt(out[a] / span)
+    out[12] = acc[j, 12] / (n_rec - 1)
+    out[13] = acc[j, 13] / (n_rec - 1)

@@ -16,7 +16,7 @@ Both return a ``status`` code (``COMPLETED``: go on). They call the very compile
 reproduces that closed loop bit for bit.
 
 For plants of the ideal plant (every extension off), ``advance`` also comes in three parts
-so that a block of plants integrates together in SIMD lanes (``sim.lanes._integrate``, bit for
+so that a block of plants integrates together in SIMD lanes (``sim.lanes.integrate``, bit for
 bit ``plant.rk4_step``): ``hold`` (the output and tracking-error rules, the record, the held
 terms of lane j), one ``integrate`` of the block's ``Lanes``, then ``measure`` (sample k + 1
 reached and measured). ``hold``, ``integrate``, ``measure`` equal ``advance`` bit for bit.
@@ -39,10 +39,12 @@ from numpy.lib.stride_tricks import as_strided
 from ..errors import ConfigError
 from ..jit import njit
 from ..model.extensions import VECTOR as EXTENSIONS
+from ..model.extensions import rotor_forces
+from ..model.plant import held_terms
 from ..model.sensors import ESTIMATOR, sense, sensor_buffers
 from . import checks, kernels
+from . import lanes as _lanes
 from .kernels import _ROTORS, AUX_SIZE, Disturbance, PlantArgs, Record, Timing, _torques
-from .lanes import LANES, _integrate, hold_terms
 from .status import COMPLETED, Status
 
 #: Width of the record's signal rows: v1, v2, θ*, saturation (``_end_sample`` reads θ*).
@@ -189,25 +191,23 @@ def advance(i, u1, u2, theta_star, tables, plants, timing):
 
 
 class Lanes(NamedTuple):
-    """A block of up to LANES ideal plants in SIMD lanes (``sim.lanes._integrate``): states X
-    (6, L), held terms C (6, L), inputs U (2, L) [N], torques TAU (3, L) [N m], plant rows P
-    (L, 7), scratch (6, L), and which lanes integrate (L,)."""
+    """A block of up to ``lanes.LANES`` ideal plants in SIMD lanes: their rows V
+    (``lanes.PLANT``: state and held terms), scratch and which lanes integrate (L,)."""
 
-    X: np.ndarray
-    C: np.ndarray
-    U: np.ndarray
-    TAU: np.ndarray
-    P: np.ndarray
+    V: np.ndarray
     backup: np.ndarray
     on: np.ndarray
+
+
+_Z, _HELD = _lanes.PLANT.at("z") * _lanes.LANES, _lanes.PLANT.at("held") * _lanes.LANES
+_L, _N_V = _lanes.LANES, _lanes.PLANT.size * _lanes.LANES
 
 
 @njit(cache=True)
 def lanes_for(N):
     """``Lanes`` for blocks of N plants: min(N, LANES) lanes."""
-    L = min(N, LANES)
-    return Lanes(np.zeros((6, L)), np.zeros((6, L)), np.zeros((2, L)), np.zeros((3, L)),
-                 np.zeros((L, 7)), np.zeros((6, L)), np.zeros(L, np.bool_))  # fmt: skip
+    return Lanes(np.zeros(_N_V), np.zeros(8 * _L),
+                 np.zeros(min(N, _L), np.bool_))  # fmt: skip
 
 
 @njit(cache=True, inline="always")
@@ -221,8 +221,8 @@ def laned(i, tables, plants):
 @njit(cache=True, inline="always")
 def hold(i, j, u1, u2, theta_star, tables, plants, timing, lanes):
     """``advance`` of plant i (``laned``) up to the integration: the output and tracking-error
-    rules and the record at sample k, then plant i's state, input, torques and the held terms
-    of ``plant.rk4_step`` in lane j (``lanes.on[j]``); returns the status. Only the rows it
+    rules and the record at sample k, then plant i's state and the held terms of Eq. 1
+    (``plant.held_terms``) in lane j (``lanes.on[j]``); returns the status. Only the rows it
     needs are views (each view's reference count is an atomic operation)."""
     k, z, tau = plants.k[i], plants.z[i], plants.tau[i]
     ref_row = tables.references[i % tables.references.shape[0], k]
@@ -233,15 +233,13 @@ def hold(i, j, u1, u2, theta_star, tables, plants, timing, lanes):
         return status
     _torques(tau, k, tables.torques[i % tables.jumps.shape[0]])
     aux = record.aux[k]
-    aux[_ROTORS], aux[_ROTORS + 1], aux[_ROTORS + 2] = 0.5 * (u1 + u2), 0.5 * (u1 - u2), 0.0
-    P, C, row = lanes.P, lanes.C, i % tables.plants.shape[0]
+    aux[_ROTORS], aux[_ROTORS + 1] = rotor_forces(u1, u2)
+    aux[_ROTORS + 2] = 0.0
+    held = held_terms(u1, u2, tau[0], tau[1], tau[2], tables.plants[i % tables.plants.shape[0]])
+    V = lanes.V
     for c in range(6):
-        lanes.X[c, j] = z[c]
-    for c in range(P.shape[1]):
-        P[j, c] = tables.plants[row, c]
-    lanes.U[0, j], lanes.U[1, j] = u1, u2
-    lanes.TAU[0, j], lanes.TAU[1, j], lanes.TAU[2, j] = tau[0], tau[1], tau[2]
-    hold_terms(C, P, j, u1, u2, tau[0], tau[1], tau[2])
+        V[_Z + c * _L + j] = z[c]
+        V[_HELD + c * _L + j] = held[c]
     lanes.on[j] = True
     return COMPLETED
 
@@ -249,15 +247,9 @@ def hold(i, j, u1, u2, theta_star, tables, plants, timing, lanes):
 @njit(cache=True, inline="always")
 def integrate(lanes, timing):
     """The block's sample: ``timing.substeps`` RK4 steps of every lane that ``hold`` filled
-    (the others carry a zero state)."""
-    X, C = lanes.X, lanes.C
-    for j in range(X.shape[1]):
-        if not lanes.on[j]:
-            for c in range(6):
-                X[c, j] = 0.0
-                C[c, j] = 0.0
-    h = timing.dt / timing.substeps
-    _integrate(X, C, lanes.U, lanes.TAU, lanes.P, h, timing.substeps, lanes.backup)
+    (the others from a zero state)."""
+    h, n = timing.dt / timing.substeps, lanes.on.shape[0]
+    _lanes.integrate(lanes.V, lanes.backup, n, h, timing.substeps, lanes.on)
 
 
 @njit(cache=True, inline="always")
@@ -266,7 +258,7 @@ def measure(i, j, tables, plants, timing, lanes):
     measured (``advance``'s end); returns the status."""
     z = plants.z[i]
     for c in range(6):
-        z[c] = lanes.X[c, j]
+        z[c] = lanes.V[_Z + c * _L + j]
     return _measure_next(i, tables, plants, timing)
 
 
