@@ -195,11 +195,10 @@ def _make_blocks(kind: int, extended: bool):
         Y, sig = np.zeros((LANES, 6)), np.zeros((LANES, max(n_sig, 1)))
         z, y, tau, aux = np.zeros(8), np.zeros(6), np.zeros(3), np.zeros(3)
         live, todo = np.zeros(LANES, np.bool_), chunk
-        lanes = (V, W, ST, ROW, since, est, line, acc, pend)
         for j in range(LANES):  # a lane without a run computes on a copy of the chunk's first
-            _start_lane(j, min(chunk, N - 1), T, *lanes)
+            _start_lane(j, min(chunk, N - 1), T, V, W, ST, ROW, since, est, line, acc, pend)
             if todo < N:
-                _start_lane(j, todo, T, *lanes)
+                _start_lane(j, todo, T, V, W, ST, ROW, since, est, line, acc, pend)
                 run[j], live[j], todo = todo, True, todo + chunks
         while live.any():
             for j in range(LANES):  # each lane starts its sample k as kernels.loop_for does
@@ -279,7 +278,7 @@ def _make_blocks(kind: int, extended: bool):
                 integrate(V, backup, LANES, dt / substeps, substeps, live)
             for j in range(LANES):  # a lane whose run ended takes the chunk's next run
                 if not live[j] and todo < N:
-                    _start_lane(j, todo, T, *lanes)
+                    _start_lane(j, todo, T, V, W, ST, ROW, since, est, line, acc, pend)
                     run[j], K[j], live[j], todo = todo, 0, True, todo + chunks
 
     return run_blocks
