@@ -194,9 +194,9 @@ def _make_blocks(kind: int, extended: bool):
         acc, pend = np.zeros((LANES, 14)), np.zeros((LANES, 8))
         Y, sig = np.zeros((LANES, 6)), np.zeros((LANES, max(n_sig, 1)))
         z, y, tau, aux = np.zeros(8), np.zeros(6), np.zeros(3), np.zeros(3)
-        live, todo = np.zeros(LANES, np.bool_), chunk
+        live, todo = np.zeros(LANES, np.bool_), np.int64(chunk)  # a prange index is unsigned
         for j in range(LANES):  # a lane without a run computes on a copy of the chunk's first
-            _start_lane(j, min(chunk, N - 1), T, V, W, ST, ROW, since, est, line, acc, pend)
+            _start_lane(j, min(todo, N - 1), T, V, W, ST, ROW, since, est, line, acc, pend)
             if todo < N:
                 _start_lane(j, todo, T, V, W, ST, ROW, since, est, line, acc, pend)
                 run[j], live[j], todo = todo, True, todo + chunks
