@@ -39,6 +39,8 @@ _LAZY = {
     "linearize": ("interop", "linearize"),
     "to_nlsys": ("interop", "to_nlsys"),
     "animate": ("animation", "animate"),
+    "tune_gains": ("tune.tuner", "tune_gains"),
+    "identify": ("identification", "identify"),
     "Scenario": ("scenario.scenario", "Scenario"),
     "HeliParams": ("model.params", "HeliParams"),
     "Reference": ("model.references", "Reference"),
@@ -78,6 +80,8 @@ __all__ = [
     "linearize",
     "to_nlsys",
     "animate",
+    "tune_gains",
+    "identify",
     "Scenario",
     "HeliParams",
     "Reference",
@@ -134,6 +138,7 @@ if TYPE_CHECKING:  # pragma: no cover - for type checkers and IDEs
     from .controllers.base import Controller, check_controller
     from .controllers.registry import make_controller
     from .errors import ConfigError, Heli3dofError, Heli3dofWarning
+    from .identification import identify
     from .interop import linearize, to_nlsys
     from .model.disturbances import Disturbances, InputTorque, MeasurementOffset, StateJump
     from .model.extensions import PlantExtensions
@@ -143,3 +148,4 @@ if TYPE_CHECKING:  # pragma: no cover - for type checkers and IDEs
     from .scenario.scenario import Scenario
     from .sim.engine import Limits, simulate, simulate_batch
     from .sim.result import BatchResult, SimResult
+    from .tune.tuner import tune_gains
