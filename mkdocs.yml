@@ -15,6 +15,7 @@ nav:
   - Tuning gains: tune.md
   - Comparative study: study.md
   - Running on a rig: rig.md
+  - Identifying a rig: identify.md
   - Reference:
       - Scenario files: scenario-reference.md
       - Command line: cli.md

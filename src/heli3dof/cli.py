@@ -10,10 +10,15 @@ import sys
 import warnings
 from pathlib import Path
 
-from .errors import Heli3dofError, Heli3dofWarning
-from .io import file_stem, jsonable
-from .sim.checks import DEFAULT, Budget, budget_of
-from .validate import number
+# Only the standard library at the top: a Ctrl-C while the rest imports is caught by main().
+
+#: Exit status of ``heli3dof run`` when the run lost control (its files are written all the same).
+LOST_CONTROL = 3
+EXIT_STATUS = (
+    "exit status: 0 done (run: the run kept control), 2 bad input (one line "
+    "'heli3dof: error: ...'), 3 run: the run lost control (its output is written all the "
+    "same), 130 interrupted (Ctrl-C)"
+)
 
 
 def _list(args) -> int:
@@ -53,6 +58,7 @@ def _command_line(args) -> str:
 def _toml(scenario) -> str | None:
     """The scenario file that rebuilds ``scenario`` (None, with a warning, if it cannot be
     written: e.g. a user controller that is not a dataclass)."""
+    from .errors import Heli3dofError, Heli3dofWarning
     from .scenario import scenario_toml
 
     try:
@@ -65,7 +71,9 @@ def _toml(scenario) -> str | None:
 
 def _run(args) -> int:
     from .analysis.rows import result_row
+    from .io import jsonable, out_file, out_folder
 
+    out = out_folder(args.out)
     scenario = _scenario(args)
     if args.dump_toml:
         from .scenario import scenario_toml
@@ -82,43 +90,45 @@ def _run(args) -> int:
     summary = {
         "scenario": scenario.name,
         "controller": scenario.controller.name,
-        **{k: m.pop(k) for k in ("success", "message", "t_fail")},
+        **{k: m.pop(k) for k in ("success", "message", "t_fail", "tracked", "tracking")},
         "sigma_e": m["sigma_e"],
         "sigma_c": m["sigma_c"],
         "sigma_e_axes": {a: m[f"sigma_e_{a}"] for a in ("eps", "psi", "theta")},
         "sigma_c_parts": {a: m[f"sigma_c_{a}"] for a in ("v1", "v2", "u2")},
         "metrics": m,
     }
-    stem = file_stem(scenario.name, scenario.controller.name)
-    if args.out:
-        out = Path(args.out)
+    names = (scenario.name, scenario.controller.name)
+    if out is not None:
         summary["files"] = [
-            str(result.to_csv(out / f"{stem}.csv")),
-            str(result.to_json(out / f"{stem}.json", events, scenario_toml=_toml(scenario))),
-        ]
+            str(result.to_csv(out_file(out, *names, suffix=".csv"))),
+            str(result.to_json(out_file(out, *names, suffix=".json"), events,
+                               scenario_toml=_toml(scenario))),
+        ]  # fmt: skip
     if args.plot:
         from .plots import response_figure, save_png
 
         jumps = [j.time for j in scenario.disturbances.jumps]
         figure = response_figure(result, events=jumps)
-        png = save_png(figure, Path(args.out or ".") / f"{stem}.png")
+        png = save_png(figure, out_file(out or ".", *names, suffix=".png"))
         summary.setdefault("files", []).append(str(png))
     if args.json:
         print(json.dumps(jsonable(summary, inf_as_string=True)))
     else:
-        state = "ok" if result.success else "LOST CONTROL"
-        print(f"{scenario.name} [{scenario.controller.name}] {state}: {result.message}")
+        state = "ok" if summary["success"] else "LOST CONTROL"
+        print(f"{scenario.name} [{scenario.controller.name}] {state}: {summary['message']}; "
+              f"{summary['tracking']}")  # fmt: skip
         print(f"  sigma_e = {m['sigma_e']:.4g}   sigma_c = {m['sigma_c']:.4g}")
         if "actuator_saturated" in result.signals:  # realistic plant or sensors
             print(f"  controller saturated {100 * m['saturation_fraction']:.1f} %   "
                   f"motors clipped {100 * m['actuator_saturation']:.1f} %")  # fmt: skip
         for f in summary.get("files", []):
             print(f"  wrote {f}")
-    return 0
+    return 0 if result.success else LOST_CONTROL
 
 
 def _compare(args) -> int:
     from .controllers.registry import check_names
+    from .io import jsonable, out_folder
     from .scenario import resolve
     from .studies.compare import DEFAULT_CONTROLLERS, run_comparison, write_comparison
 
@@ -127,9 +137,10 @@ def _compare(args) -> int:
         if args.controllers is None
         else check_names(n.strip() for n in args.controllers.split(",") if n.strip())
     )
+    out = out_folder(args.out)
     scenarios = [resolve(s) for s in (args.scenarios or ["nominal"])]
     comparison = run_comparison(scenarios, names, overrides=args.set or ())
-    files = [str(p) for p in write_comparison(comparison, args.out)] if args.out else []
+    files = [str(p) for p in write_comparison(comparison, out)] if out is not None else []
     if args.json:
         print(json.dumps(jsonable({"rows": comparison.rows, "files": files})))
     else:
@@ -152,15 +163,17 @@ def _animate(args) -> int:
         source = args.scenario
     else:
         source = _scenario(args).run()
-    path = animate(source, args.out, fps=args.fps, speed=args.speed, dpi=args.dpi)
+    path = animate(source, args.out, fps=args.fps, speed=args.speed, dpi=args.dpi,
+                   quality=args.quality, progress=sys.stderr)  # fmt: skip
     print(f"wrote {path}")
     return 0
 
 
 def _reproduce(args) -> int:
+    from .io import out_folder
     from .report import reproduce
 
-    path = reproduce(Path(args.out), progress=lambda msg: print(msg, flush=True))
+    path = reproduce(out_folder(args.out), progress=lambda msg: print(msg, flush=True))
     print(f"report: {path}")
     return 0
 
@@ -168,12 +181,20 @@ def _reproduce(args) -> int:
 def _sweep(args) -> int:
     from .api import sweep_spec
     from .errors import ConfigError
+    from .io import out_file, out_folder
 
+    out_folder(args.out)
     spec, spec_text = sweep_spec(args.spec, args.set or ())
     if args.runs is not None:
         spec = spec.with_runs(args.runs)
     if args.export_run is not None:
         from .io import atomic_write
+
+        given = [f for f, on in (("--workers", args.workers is not None),
+                                 ("--dask", args.dask is not None), ("--resume", args.resume))
+                 if on]  # fmt: skip
+        if given:
+            raise ConfigError(f"{', '.join(given)} go(es) with a sweep run, not --export-run")
         from .scenario import scenario_toml
         from .sweep.sampling import run_scenario
 
@@ -195,15 +216,11 @@ def _sweep(args) -> int:
         raise ConfigError("--controller goes with --export-run")
     from .sweep import run_sweep
 
-    out = Path(args.out or Path("sweeps") / Path(args.spec).stem)
-    try:
-        outcome = run_sweep(
-            spec, out, resume=args.resume, workers=args.workers, dask=args.dask,
-            progress=None if args.quiet else sys.stderr, spec_text=spec_text,
-        )  # fmt: skip
-    except KeyboardInterrupt:
-        print(f"heli3dof: interrupted; complete it with --resume --out {out}", file=sys.stderr)
-        return 130
+    out = Path(args.out or out_file("sweeps", Path(args.spec).stem))
+    outcome = run_sweep(
+        spec, out, resume=args.resume, workers=args.workers, dask=args.dask,
+        progress=None if args.quiet else sys.stderr, spec_text=spec_text,
+    )  # fmt: skip
     for row in outcome.summary:
         print(
             f"{row['controller']}: {row['successes']}/{row['runs']} kept control "
@@ -218,9 +235,12 @@ def _sweep(args) -> int:
 
 
 def parser() -> argparse.ArgumentParser:
+    from .sim.checks import DEFAULT
+
     p = argparse.ArgumentParser(
         prog="heli3dof",
         description="Simulate the 3-DOF helicopter under the paper's adaptive controller.",
+        epilog=EXIT_STATUS,
     )
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
     lst = sub.add_parser("list", help="list the scenario presets and the controllers")
@@ -247,7 +267,7 @@ def parser() -> argparse.ArgumentParser:
         help=f"RK4 steps budget of one engine call (default {DEFAULT.max_steps:g})",
     )
     run = sub.add_parser("run", help="run one preset or scenario file",
-                         parents=[limits, overrides])  # fmt: skip
+                         parents=[limits, overrides], epilog=EXIT_STATUS)  # fmt: skip
     run.add_argument("scenario", metavar="PRESET_OR_FILE.toml")
     run.add_argument(
         "--controller",
@@ -295,9 +315,14 @@ def parser() -> argparse.ArgumentParser:
     ani.add_argument("scenario", metavar="PRESET|FILE.toml|RUN.csv")
     ani.add_argument("--out", required=True, metavar="FILE", help=".gif, .mp4 (ffmpeg) or .html")
     ani.add_argument("--controller", metavar="NAME", help="a registry name or module:Class")
-    ani.add_argument("--fps", type=float, default=20.0, help="frames per second (20)")
+    ani.add_argument(
+        "--quality", choices=("draft", "normal", "high"), default="normal",
+        help="size against smoothness: draft (8 fps, 60 dpi), normal (10 fps, 80 dpi; the 20 "
+             "s tour GIF ≈ 1.5 MB), high (25 fps, 110 dpi); --fps and --dpi override it",
+    )  # fmt: skip
+    ani.add_argument("--fps", type=float, help="frames per second (from --quality)")
     ani.add_argument("--speed", type=float, default=1.0, help="seconds of run per second (1)")
-    ani.add_argument("--dpi", type=int, default=80, help="resolution (80)")
+    ani.add_argument("--dpi", type=int, help="resolution, 10..400 (from --quality)")
     ani.set_defaults(func=_animate)
     rep = sub.add_parser("reproduce", help="run every experiment of Sec. 4 and write the report")
     rep.add_argument("--out", metavar="DIR", default="results", help="output folder (results/)")
@@ -311,11 +336,17 @@ def parser() -> argparse.ArgumentParser:
     from .report.study import add_parser as add_study_parser  # the comparative study
 
     add_study_parser(sub)
+    from .identification.commands import add_parsers as identify_parsers
+
+    identify_parsers(sub, {"overrides": overrides})
     return p
 
 
-def _budget(args) -> Budget:
+def _budget(args):
     """The engine budget with the command line's --max-memory / --max-steps."""
+    from .sim.checks import DEFAULT
+    from .validate import number
+
     changes = {}
     if getattr(args, "max_memory", None) is not None:
         changes["max_memory"] = number(args.max_memory, "--max-memory [GiB]", positive=True) * 2**30
@@ -329,28 +360,78 @@ def _warn(message, category, filename, lineno, file=None, line=None) -> None:
 
 
 def _compile_notice(args):
-    """The one line on stderr while numba compiles (``jit.compile_notice``); ``list``
-    simulates nothing and does not import numba."""
+    """The line on stderr when numba compiles a kernel (``compiling.compile_notice``);
+    ``list`` simulates nothing and does not import numba."""
     if args.command == "list":
         return contextlib.nullcontext()
-    from .jit import compile_notice
+    from .compiling import compile_notice
 
     return compile_notice(sys.stderr)
 
 
+#: The exit status of a command stopped by Ctrl-C (128 + SIGINT, as a shell reports it).
+INTERRUPTED = 130
+
+
+def interrupted(exc: BaseException) -> bool:
+    """Whether ``exc`` is a Ctrl-C: a ``KeyboardInterrupt``, or the ``SystemError`` numba's
+    dispatcher raises when a compiled call returns with one pending ("returned a result with
+    an exception set"), found through the exception's cause/context chain."""
+    seen = set()
+    while exc is not None and id(exc) not in seen:
+        if isinstance(exc, KeyboardInterrupt):
+            return True
+        seen.add(id(exc))
+        exc = exc.__cause__ or exc.__context__
+    return False
+
+
+def _interrupt_advice(args) -> str:
+    """The true next step after a Ctrl-C: resuming a sweep only when its folder holds one."""
+    if getattr(args, "command", None) != "sweep" or getattr(args, "export_run", None) is not None:
+        return ""
+    from .sweep.store import MANIFEST
+
+    out = Path(args.out or Path("sweeps") / Path(args.spec).stem)
+    if (out / MANIFEST).is_file():
+        return f"; complete it with --resume --out {out}"
+    return f"; nothing was kept in {out}, run the command again to start over"
+
+
 def main(argv=None) -> int:
+    """The command line; returns the exit status (0 ok, 2 bad input, 3 a run lost control,
+    130 interrupted)."""
+    holder: list = []  # the parsed arguments, once there are some
+    try:
+        return _main(argv, holder)
+    except BaseException as exc:
+        if not interrupted(exc):
+            raise
+        with contextlib.suppress(BaseException):
+            advice = _interrupt_advice(holder[0]) if holder else ""
+            print(f"heli3dof: interrupted{advice}", file=sys.stderr, flush=True)
+        return INTERRUPTED
+
+
+def _main(argv, holder: list) -> int:
+    from .errors import Heli3dofError, Heli3dofWarning
+    from .sim.checks import budget_of
+
     args = parser().parse_args(argv)
     args.argv = None if argv is None else list(argv)
+    holder.append(args)
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("once", Heli3dofWarning)
             warnings.showwarning = _warn
             with budget_of(_budget(args)), _compile_notice(args):
                 return args.func(args)
-    except Heli3dofError as exc:
-        print(f"heli3dof: error: {exc}", file=sys.stderr)
-        return 2
-    except OSError as exc:
+    except (Heli3dofError, OSError) as exc:
+        if interrupted(exc):
+            raise
+        if isinstance(exc, Heli3dofError):
+            print(f"heli3dof: error: {exc}", file=sys.stderr)
+            return 2
         print(
             f"heli3dof: error: {exc.strerror or exc}: {exc.filename or ''}".rstrip(": "),
             file=sys.stderr,

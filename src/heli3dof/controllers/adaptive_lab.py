@@ -38,37 +38,25 @@ What is added for the lab plant (rotor lag, motor limits, encoders, delay, frict
 
 Gains are normalised by the prior P₀ (Eq. 10 of the nominal model): K_• = K̄_• P₀_•
 (K̄ in 1/s: the rate at which s decays for P̂ = P), Γ_i = γ̄_i P₀_i², so one set serves both
-plant families. Preset (``tools/search_adaptive_lab.py --seed 12``, rounded):
-η = (1.3, 1.7, 7.0) 1/s, K̄ = (5.8, 1.7, 33) 1/s, γ̄ = (0.5, 0.5, 0.2, 0.2), P̂(0) = P₀,
-p_box = (0.4, 2.5), h = 0.03 s, R_θ = 1.2 rad/s, ω_f = 80 rad/s, θ_max = 0.45 rad,
-θ_min = 0.1 rad (added after the search: over examples/sweep-lab.toml it keeps 488 of 500
-draws against 467 without it, the presets' σ_e unchanged),
-jerk limit 1.9 rad/s³, tilt reserve 15 % of the motor range, pitch share r_p 15 % of the
-motor range (the tilt reserve) at ω_p = 10 rad/s, thrust reserve r₀ 2 % (added after the
-search, with r₀ lowered from 5 %, the floor the pitch had before it had its share: over
-examples/sweep-lab.toml 498 of 500 draws keep control against 488 without the share, the
-presets' σ_e unchanged),
-estimator PSDs 1e-3 (acceleration), 1e-2 (d), d_max = (5, 5, 20) rad/s².
+plant families. The preset's values, how they were chosen (the search, the
+motor-friendly retune, ``TRACKING_TUNING``) and the ablation: docs/findings.md, "adaptive-lab:
+how its gains were chosen".
 
 Priors (what a user sets; the controller never reads the simulated plant): ``model`` =
 "paper" (Table 1, ±10 N per motor) or "quanser" (Quanser values, K_f · 24 V = ±2.85 N per
 motor; registry name ``adaptive-lab-quanser``), ``motor_limits`` to override, rotor lag
-0.03 s, delay 1 sample, encoder counts (4096, 8192, 4096), noise 5e-4 rad, gyroscopic terms.
+0.03 s, delay 1 sample, encoder counts (4096, 8192, 4096), noise 5e-4 rad, gyroscopic terms;
+``prior`` = a plant file (``heli3dof identify``'s plant.toml, ``controllers.prior``): its
+[plant] replaces the model's parameters, its rotor lag and delay the lag and delay priors
+(the motor limits stay the model's, or ``motor_limits``).
 
-Ablation (σ_e realistic | quanser-nominal; full 0.0279 | 0.1135): sensor rates instead of
-x̂ 0.0329 | 0.127 (39 % of samples allocation-limited); no pitch prediction 0.0303 | 0.131;
-no θ* rate limit 0.0229 | 0.262; no pause 0.0289 | 0.155; no jerk limit 0.0348 | 0.118;
-thrust floor 0.1 0.0279 | 0.116; no projection 0.0360 | 0.127; no adaptation (γ = 0)
-0.0369 | 0.200; P̂(0) = 0 0.0496 | 0.143; the thrust/tilt reserves change nothing on the
-presets (they matter on heavy plants of the sweep). P̂_θ settles on the lower bound of its
-box (≈ 0.4 J_θ/L_h): with the lag unmodelled in Eq. 14c, the gradient lowers the pitch
-feedforward, which helps (γ̄_θ = 0: 0.036 | 0.190). Lyapunov V: ``lyapunov``.
+Lyapunov V: ``lyapunov``.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -290,6 +278,12 @@ def adaptive_lab_step(params, state, y, r, signals):
 #: the amplifier allows (Quanser: K_f · 24 V = 2.85 N; Table 1 has no motor, ±10 N keeps
 #: |u1| ≤ 20 N as in the paper), the sensor priors.
 MODEL_LIMITS = {"paper": (-10.0, 10.0), "quanser": (-2.85, 2.85)}
+#: The motor-friendly tuning (issue 26, the defaults): a smoother state estimate (the
+#: estimator's acceleration PSD) and a slower θ* command filter [rad/s]. The search's
+#: tracking-first values, ``TRACKING_TUNING``, are one ``--set`` away (module docstring).
+SMOOTH_ACCEL_PSD = (1e-5, 1e-5, 1e-5)
+SMOOTH_FILTER_BANDWIDTH = 50.0
+TRACKING_TUNING = {"accel_psd": (1e-3, 1e-3, 1e-3), "filter_bandwidth": 80.0}
 
 
 @dataclass(frozen=True)
@@ -297,13 +291,14 @@ class AdaptiveLabController(AutopilotController):
     """The paper's controller (Eqs. 5–12) for a lab helicopter; docstring: see module."""
 
     model: str = "paper"
+    prior: str | None = None
     motor_limits: tuple[float, float] | None = None
     rotor_lag_prior: float = 0.03
     delay_prior: int = 1
     gyroscopic_prior: bool = True
     counts_prior: tuple[int, int, int] = (4096, 8192, 4096)
     noise_prior: tuple[float, float, float] = (5e-4, 5e-4, 5e-4)
-    accel_psd: tuple[float, float, float] = (1e-3, 1e-3, 1e-3)
+    accel_psd: tuple[float, float, float] = SMOOTH_ACCEL_PSD
     dist_psd: tuple[float, float, float] = (1e-2, 1e-2, 1e-2)
     dist_max: tuple[float, float, float] = (5.0, 5.0, 20.0)
     use_estimate: bool = True
@@ -327,11 +322,12 @@ class AdaptiveLabController(AutopilotController):
     min_tilt: float = 0.1
     saturation: str = "none"
     theta_derivative: str = "filter"
-    filter_bandwidth: float = 80.0
+    filter_bandwidth: float = SMOOTH_FILTER_BANDWIDTH
     pitch_limit: float = 0.45
     theta_star_rate: float = 1.2
     pitch_rate_bound: float = math.inf
     name: str = "adaptive-lab"
+    _plant_prior: object = field(default=None, init=False, repr=False, compare=False)
 
     kind = Kind.ADAPTIVE_LAB
     signal_names = SIGNALS
@@ -345,6 +341,8 @@ class AdaptiveLabController(AutopilotController):
         super().__post_init__()
         put = object.__setattr__
         choice(self.model, "adaptive-lab model", list(PLANT_PRESETS))
+        if self.prior is not None:
+            self._read_prior()
         if self.motor_limits is not None:
             lo, hi = number_tuple(self.motor_limits, "adaptive-lab motor_limits", 2)
             if not lo < hi:
@@ -375,10 +373,29 @@ class AdaptiveLabController(AutopilotController):
             if not isinstance(getattr(self, key), bool):
                 raise ConfigError(f"adaptive-lab {key} must be true or false")
 
+    def _read_prior(self):
+        """The ``prior`` file into the plant, rotor-lag and delay priors (a lag or delay
+        set apart from the file's is a ConfigError)."""
+        from .prior import read_prior
+
+        if not isinstance(self.prior, str) or not self.prior:
+            raise ConfigError(f"adaptive-lab prior must be a plant file's path, got {self.prior!r}")
+        found = read_prior(self.prior)
+        object.__setattr__(self, "_plant_prior", found.plant)
+        for key, value in (("rotor_lag_prior", found.rotor_lag), ("delay_prior", found.delay)):
+            own = getattr(self, key)
+            if value is None or own == value:
+                continue
+            if own != type(self).__dataclass_fields__[key].default:
+                raise ConfigError(f"adaptive-lab {key} = {own} and prior {self.prior!r} "
+                                  f"(which gives {value}): set one of them")  # fmt: skip
+            object.__setattr__(self, key, value)
+
     @property
-    def prior(self):
-        """The nominal parameters the controller is told (never the simulated plant)."""
-        return PLANT_PRESETS[self.model]
+    def nominal(self):
+        """The nominal parameters the controller is told (never the simulated plant): the
+        ``prior`` file's plant, else the ``model`` preset's."""
+        return PLANT_PRESETS[self.model] if self._plant_prior is None else self._plant_prior
 
     def forces(self) -> tuple[float, float]:
         """Per-motor force limits [N] the allocation respects."""
@@ -388,7 +405,7 @@ class AdaptiveLabController(AutopilotController):
         """K and Γ of Eqs. 11–12 from the normalised gains and the prior P₀ (Eq. 10):
         K_• = K̄_• P₀_• (so that K̄ is the rate [1/s] at which s decays for P̂ = P),
         Γ_i = γ̄_i P₀_i² and the projection box p_box · P₀."""
-        p0 = self.prior.regressor_params()
+        p0 = self.nominal.regressor_params()
         k = np.array(self.K) * p0[[0, 2, 3]]
         gamma = np.array(self.gamma) * p0**2
         a, b = p0 * self.p_box[0], p0 * self.p_box[1]
@@ -396,7 +413,7 @@ class AdaptiveLabController(AutopilotController):
                 "p_hat0": np.array(self.p_hat0) * p0}  # fmt: skip
 
     def kernel(self, dt: float) -> tuple[int, np.ndarray, np.ndarray]:
-        prior, (lo, hi) = self.prior, self.forces()
+        prior, (lo, hi) = self.nominal, self.forces()
         g = self.absolute_gains()
         quanta = [2.0 * math.pi / c if c else 0.0 for c in self.counts_prior]
         est = estimator_params(

@@ -9,9 +9,9 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
-from ..analysis.rows import result_row
+from ..analysis.rows import kept_first, measured_cell, result_row
 from ..controllers import make_controller
-from ..io import atomic_write
+from ..io import atomic_write, out_file
 from ..scenario import Scenario
 from ..sim.result import SimResult
 
@@ -23,7 +23,7 @@ COLUMNS = (
     "scenario", "controller", "gains", "success", "message", "sigma_e", "sigma_e_eps_psi",
     "sigma_e_eps", "sigma_e_psi", "sigma_e_theta", "sigma_c", "sigma_c_v1", "sigma_c_v2",
     "sigma_c_u2", "max_abs_e_eps", "max_abs_e_psi", "max_abs_e_theta", "saturation_fraction",
-    "actuator_saturation", "control_variation", "sigma_e_ideal", "degradation",
+    "actuator_saturation", "control_variation", "sigma_e_ideal", "degradation", "t_fail",
 )  # fmt: skip
 
 
@@ -52,6 +52,9 @@ def run_comparison(
 ) -> Comparison:
     """Run every controller (registry names or ``module:Class``) on every scenario.
 
+    Rows: per scenario, the controllers that kept control first, then those that lost it
+    (σ_e of a lost run covers only the seconds before the loss; the tables mark it partial).
+
     A controller runs as its scenario configures it when the scenario names it (a scenario
     file's ``[controller]`` table), else with its registry defaults; ``overrides`` (dotted
     paths, ``scenario.paths.override``) then apply to each run, a ``controller.`` path to
@@ -66,25 +69,32 @@ def run_comparison(
     from ..scenario.paths import override
     from .realism import versus_ideal
 
-    results, rows = {}, []
+    results, rows, seen = {}, [], {}
     for scenario in scenarios:
+        scenario_rows = []
         realistic = scenario.extensions.active or scenario.sensors.active
+        title = None
         for name in controllers:
             controller = make_controller(name, base=scenario.controller)
             run = dataclasses.replace(scenario, controller=controller)
             if overrides:
                 run = override(run, overrides)
+            if title is None:  # a scenario named twice (or renamed alike) keeps both rows
+                seen[run.name] = seen.get(run.name, 0) + 1
+                title = run.name + ("" if seen[run.name] == 1 else f" ({seen[run.name]})")
             label = run.controller.name if is_user_controller(name) else name
             result = run.run()
             m = result_row(result, run.events())
             m["sigma_e_ideal"] = m["degradation"] = math.nan
+            m["t_fail"] = math.nan if m["t_fail"] is None else m["t_fail"]  # [s], NaN: kept
             if realistic:
                 m |= versus_ideal(run, m["sigma_e"])
             gains = "defaults" if run.controller == make_controller(name) else "scenario"
-            row = {"scenario": scenario.name, "controller": label, "gains": gains}
+            row = {"scenario": title, "controller": label, "gains": gains}
             row |= {k: m[k] for k in COLUMNS if k in m}
-            results[(scenario.name, label)] = result
-            rows.append(row)
+            results[(title, label)] = result
+            scenario_rows.append(row)
+        rows += kept_first(scenario_rows)
     return Comparison(results, rows)
 
 
@@ -106,7 +116,7 @@ def table_markdown(rows: list[dict]) -> str:
         cells = (
             r["scenario"], r["controller"] + ("" if r["gains"] == "defaults" else " (scenario)"),
             "yes" if r["success"] else f"no: {r['message']}",
-            f"{r['sigma_e']:.4g}", f"{r['sigma_e_eps_psi']:.4g}", f"{r['sigma_c']:.4g}",
+            measured_cell(r), measured_cell(r, "sigma_e_eps_psi"), measured_cell(r, "sigma_c"),
             " / ".join(f"{r[f'max_abs_e_{a}']:.3g}" for a in ("eps", "psi", "theta")),
             f"{100 * r['saturation_fraction']:.1f} %", f"{r['control_variation']:.4g}",
         )  # fmt: skip
@@ -133,7 +143,8 @@ def write_comparison(comparison: Comparison, out_dir, *, figures: bool = True) -
         for scenario, results in comparison.by_scenario().items():
             paths.append(
                 save_png(
-                    comparison_figure(results, title=scenario), out / f"compare_{scenario}.png"
+                    comparison_figure(results, title=scenario),
+                    out_file(out, f"compare_{scenario}", suffix=".png"),
                 )
             )
     return paths

@@ -13,6 +13,7 @@ random numbers: differences across a map come from the grid, not from the noise)
 from __future__ import annotations
 
 import dataclasses
+import numbers
 from dataclasses import dataclass
 
 import numpy as np
@@ -20,6 +21,7 @@ import numpy as np
 from ..errors import ConfigError
 from ..scenario import Scenario
 from ..scenario.paths import apply, apply_scenario, change_tree, value_at
+from ..sim import checks
 from .spec import SweepSpec, grid_values
 
 
@@ -37,9 +39,18 @@ class Draws:
 
 def draws(spec: SweepSpec, runs) -> Draws:
     """The random words of ``runs`` (indices < spec.total_runs)."""
-    run = np.asarray(runs, np.int64).reshape(-1)
-    if run.size and (run.min() < 0 or run.max() >= spec.total_runs):
-        raise ConfigError(f"run index must be in [0, {spec.total_runs}), got {run.tolist()}")
+    listed = runs.tolist() if isinstance(runs, np.ndarray) else runs
+    bad = [
+        r
+        for r in np.atleast_1d(np.asarray(listed, dtype=object)).tolist()
+        if isinstance(r, bool)
+        or not isinstance(r, numbers.Integral)
+        or not 0 <= r < spec.total_runs
+    ]
+    if bad:
+        raise ConfigError(f"run index must be an integer in [0, {spec.total_runs}), got "
+                          f"{bad[0]!r}")  # fmt: skip
+    run = np.asarray(listed, np.int64).reshape(-1)
     draw, point = np.divmod(run, spec.points)
     m = 1 + len(spec.vary)
     words = np.empty((run.size, m), np.uint64)
@@ -79,14 +90,16 @@ def _items(spec: SweepSpec, vals: dict[str, np.ndarray], k: int, controller: boo
     ]
 
 
-def build_scenarios(spec: SweepSpec, vals: dict[str, np.ndarray]) -> list[Scenario | str]:
-    """Per run, the base scenario with the run's non-controller values (its controller is
-    the base's), or the ConfigError message when the values are invalid."""
-    n = len(next(iter(vals.values()))) if vals else 0
+def build_scenarios(spec: SweepSpec, vals: dict[str, np.ndarray], n: int) -> list[Scenario | str]:
+    """Per run (``n`` of them), the base scenario with the run's non-controller values (its
+    controller is the base's), or the ConfigError message when the values are invalid; a
+    sweep of controller gains only has no such values: the base scenario ``n`` times."""
     out: list = []
     for k in range(n):
         try:
-            out.append(apply_scenario(spec.base, _items(spec, vals, k, controller=False)))
+            scenario = apply_scenario(spec.base, _items(spec, vals, k, controller=False))
+            checks.plant_values(scenario.plant)  # a draw the plant cannot represent
+            out.append(scenario)
         except ConfigError as exc:
             out.append(str(exc))
     return out
@@ -113,7 +126,7 @@ def run_scenario(spec: SweepSpec, run: int, controller: str) -> Scenario:
                           f"{list(spec.controllers)}")  # fmt: skip
     d = draws(spec, [run])
     vals = values(spec, d, controller)
-    scenario = build_scenarios(spec, vals)[0]
+    scenario = build_scenarios(spec, vals, 1)[0]
     ctrl = build_controllers(spec, controller, vals, 1)[0]
     for built in (scenario, ctrl):
         if isinstance(built, str):
