@@ -11,6 +11,7 @@ import sys
 import numpy as np
 import pytest
 
+from heli3dof.controllers.base import has_kernel
 from heli3dof.controllers.registry import CONTROLLERS, make_controller
 from heli3dof.errors import ConfigError
 from heli3dof.model.disturbances import Disturbances
@@ -38,7 +39,11 @@ def _assert_agree(a, b):
         np.testing.assert_array_equal(getattr(b, name), getattr(a, name), err_msg=name)
 
 
-@pytest.mark.parametrize("name", sorted(CONTROLLERS))
+#: The registry's controllers with a compiled kernel (the plain-Python ones never batch).
+COMPILED = sorted(n for n in CONTROLLERS if has_kernel(make_controller(n)))
+
+
+@pytest.mark.parametrize("name", COMPILED)
 @pytest.mark.parametrize("preset", sorted(PRESETS))
 def test_lanes_agree_with_the_scalar_loop(preset, name):
     scenario = PRESETS[preset]

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from heli3dof.controllers import CONTROLLERS, adaptive, adaptive_lab, lqr, make_controller, pid, smc
+from heli3dof.controllers.base import has_kernel
 from heli3dof.controllers.dispatch import check_kind, controller_step
 from heli3dof.controllers.kinds import Kind
 from heli3dof.layout import Layout
@@ -56,7 +57,11 @@ def test_layouts_refuse_repeated_fields_and_wrong_lengths():
         Layout("l", ("a", 2)).at("q")
 
 
-@pytest.mark.parametrize("name", sorted(CONTROLLERS))
+#: The registry's controllers with a compiled kernel (the plain-Python ones have no layouts).
+COMPILED = sorted(n for n in CONTROLLERS if has_kernel(make_controller(n)))
+
+
+@pytest.mark.parametrize("name", COMPILED)
 def test_every_registered_controller_has_its_layouts_and_dispatches(name):
     c = make_controller(name)
     params_layout, state_layout = STATE_LAYOUTS[type(c)]
@@ -70,7 +75,7 @@ def test_every_registered_controller_has_its_layouts_and_dispatches(name):
 
 
 def test_every_kind_has_a_registered_controller():
-    assert {make_controller(n).kind for n in CONTROLLERS} == set(Kind)
+    assert {make_controller(n).kind for n in COMPILED} == set(Kind)
 
 
 def test_a_kind_without_a_compiled_step_is_refused():

@@ -155,7 +155,9 @@ def loss_of_control(record: Record) -> int | None:
         span = _moving_span(a, window)
         swing = _moving_span(u[:, inp], window)
         total = float(np.nanmax(u[:, inp]) - np.nanmin(u[:, inp]))
-        noise = float(np.sqrt(np.nanmean(np.diff(a, 3) ** 2) / 20.0))
+        # the noise from the median third difference (a mean counts the fast transients
+        # of a well-controlled pitch as noise and takes its swings for a hold)
+        noise = float(1.4826 * np.nanmedian(np.abs(np.diff(a, 3))) / np.sqrt(20.0))
         still = max(2.0 * _quantum(a), 6.0 * noise, 1e-6)
         lo, hi = np.nanmin(a), np.nanmax(a)
         start = a[: span.size]

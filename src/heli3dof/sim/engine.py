@@ -325,10 +325,13 @@ def simulate_batch(
     give the same results bit for bit.
     """
     choice(method, "simulate_batch method", METHODS)
-    if not has_kernel(controller):
-        check_controller(controller)
+    if controllers is not None:
+        controllers = list(controllers)
+    probe = controllers[0] if controller is None and controllers else controller
+    if not has_kernel(probe):
+        check_controller(probe)
         raise ConfigError(
-            f"simulate_batch runs built-in controllers (compiled kernels); {controller.name!r} "
+            f"simulate_batch runs built-in controllers (compiled kernels); {probe.name!r} "
             f"is a plain-Python controller: run it with simulate(), one run at a time, or in "
             f"a sweep (heli3dof.sweep), which does that for it"
         )
