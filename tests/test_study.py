@@ -106,7 +106,8 @@ def test_the_study_goes_on_past_bad_input(small):
     assert "unknown controller name 'no-such'" in small.entry("no-such").error
     assert "bogus_gain" in small.entry("lqr").error
     failed = small.row("paper", "initial-conditions", "fails")
-    assert not failed["success"] and "RuntimeError: no good from here" in failed["message"]
+    assert not failed["success"] and "raised RuntimeError in step" in failed["message"]
+    assert "no good from here" in failed["message"]
     assert small.row("paper", "nominal", "fails")["error"] == ""
     mc = [r for r in small.rows if r["family"] == "monte-carlo" and r["controller"] == "fails"]
     assert len(mc) == 1 and "budget of 0 draws" in mc[0]["message"]
