@@ -104,7 +104,7 @@ def test_another_copy_of_the_same_source_reuses_the_cache(tmp_path, tree):
     # another path load the kernels compiled by the first (no compile notice the second time)
     env = {k: v for k, v in os.environ.items() if k != "NUMBA_CACHE_DIR"}
     env["HELI3DOF_CACHE_DIR"] = str(tmp_path / "cache")
-    notice = "heli3dof: compiling simulation kernels"
+    notice = "heli3dof: compiling the "
     for source, cold in ((ROOT.parent, True), (tree.parent, False)):
         env["PYTHONPATH"] = str(source)
         proc = subprocess.run([sys.executable, "-m", "heli3dof.cli", "run", "nominal", "--json"],
