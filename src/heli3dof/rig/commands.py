@@ -18,15 +18,9 @@ from ..io import atomic_write, file_stem, jsonable
 
 def _scenario(args):
     """The scenario of ``args.scenario`` with ``--controller`` and ``--set`` applied."""
-    from ..controllers import make_controller
-    from ..scenario import resolve
-    from ..scenario.paths import override
+    from ..scenario.files import configured
 
-    scenario = resolve(args.scenario)
-    if getattr(args, "controller", None):
-        controller = make_controller(args.controller, base=scenario.controller)
-        scenario = dataclasses.replace(scenario, controller=controller)
-    return override(scenario, args.set) if args.set else scenario
+    return configured(args.scenario, getattr(args, "controller", None), args.set)
 
 
 def _serve(args) -> int:

@@ -236,6 +236,21 @@ def load(path) -> Scenario:
     return from_dict(read_toml(path), default_name=Path(path).stem, search=(Path(path).parent,))
 
 
+def configured(name_or_path: str, controller: str | None = None, overrides=None) -> Scenario:
+    """``resolve(name_or_path)`` with ``controller`` (a registry name or module:Class, built
+    on the scenario's own configuration) and ``overrides`` (``PATH=VALUE`` strings, as
+    ``--set``) applied: the scenario of a command line."""
+    from ..controllers import make_controller
+    from .paths import override
+
+    scenario = resolve(name_or_path)
+    if controller:
+        scenario = dataclasses.replace(
+            scenario, controller=make_controller(controller, base=scenario.controller)
+        )
+    return override(scenario, overrides) if overrides else scenario
+
+
 def resolve(name_or_path: str) -> Scenario:
     """A preset by name, or a scenario file by path (``*.toml``, or any existing path)."""
     if name_or_path in PRESETS and not Path(name_or_path).exists():

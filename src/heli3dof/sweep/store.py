@@ -146,7 +146,7 @@ def lock(out: Path):
             owner = path.read_text().split() if path.exists() else []
             pid = int(owner[0]) if owner and owner[0].isdigit() else None
             same_host = len(owner) > 1 and owner[1] == socket.gethostname()
-            if pid is not None and (not same_host or _alive(pid)):
+            if pid is not None and (not same_host or process_alive(pid)):
                 raise ConfigError(
                     f"{out} is in use by another sweep (pid {pid} on {' '.join(owner[1:])}); "
                     f"wait for it, or remove {path} if that process is gone"
@@ -162,7 +162,8 @@ def lock(out: Path):
         path.unlink(missing_ok=True)
 
 
-def _alive(pid: int) -> bool:
+def process_alive(pid: int) -> bool:
+    """Whether process ``pid`` of this host is running (one of another user counts)."""
     try:
         os.kill(pid, 0)
     except ProcessLookupError:

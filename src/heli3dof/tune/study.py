@@ -36,6 +36,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import ConfigError
+from ..sweep.store import process_alive
 from .objective import Draws, aggregate
 from .space import Space
 
@@ -232,16 +233,6 @@ def _worker_id() -> str:
     return f"{socket.gethostname()}:{os.getpid()}"
 
 
-def _alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    return True
-
-
 def _abandoned(trial) -> bool:
     """Whether a RUNNING trial's process is gone (module docstring)."""
     worker = trial.user_attrs.get("worker")
@@ -249,7 +240,7 @@ def _abandoned(trial) -> bool:
         start = trial.datetime_start
         return start is not None and time.time() - start.timestamp() > UNCLAIMED_AFTER
     host, _, pid = worker.rpartition(":")
-    return host == socket.gethostname() and pid.isdigit() and not _alive(int(pid))
+    return host == socket.gethostname() and pid.isdigit() and not process_alive(int(pid))
 
 
 def _counted(study) -> list:
