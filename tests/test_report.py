@@ -789,12 +789,14 @@ def test_the_lab_controller_meets_its_targets_on_both_lab_presets(reproduced, te
     assert set(lab.targets) == {"realistic", "quanser-nominal"}
     for preset, m in lab.targets.items():
         assert m["kept"] and m["ideal_ok"] and m["lqr_ok"] and m["motors_ok"], (preset, m)
-    assert lab.targets["quanser-nominal"]["sigma_e"] == pytest.approx(0.1135, rel=0.01)
-    assert lab.targets["realistic"]["sigma_e"] == pytest.approx(0.0279, rel=0.01)
+    # adaptive-lab's motor-friendly defaults (issue 26; the tracking-first values gave 0.1135
+    # and 0.0279)
+    assert lab.targets["quanser-nominal"]["sigma_e"] == pytest.approx(0.1217, rel=0.01)
+    assert lab.targets["realistic"]["sigma_e"] == pytest.approx(0.0375, rel=0.01)
     part = text.split(heading("realistic"))[1]
     rows = re.findall(r"^\| (realistic|quanser-nominal) \| adaptive-lab[-\w]* \| .* \| (\S+.*) \|$",
                       part, re.M)  # fmt: skip
-    assert len([r for r in rows if r[1] == "holds"]) == 8
+    assert len([r for r in rows if r[1] == "holds"]) == 10  # with the control variation
     assert (
         "lab_quanser_nominal.png" in part and (reproduced.out / "lab_quanser_nominal.png").exists()
     )
