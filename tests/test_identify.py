@@ -99,9 +99,7 @@ def test_targets_on_rigs_it_never_saw(experiment, tmp_path):
         assert np.all(np.abs(err[:4]) < 0.03), (i, err[:4])
         assert np.all(np.abs(err[4:7]) < 0.20), (i, err[4:7])
         assert abs(err[10]) < 0.20, (i, err[10])
-        # within one sample: since adaptive-lab's motor-friendly retune (issue 26) the
-        # smoother excitation trades one sample of delay against the rotor lag on one rig
-        assert abs(ident.delay - sensors.delay) <= 1, (i, ident.delay, sensors.delay)
+        assert ident.delay == sensors.delay, (i, ident.delay, sensors.delay)
         assert min(ident.outcome.fit_holdout.values()) >= 90.0, ident.outcome.fit_holdout
         for value, p in zip(true, ident.parameters.values(), strict=True):
             covered += p["low"] <= value <= p["high"]

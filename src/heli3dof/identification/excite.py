@@ -20,7 +20,12 @@ import math
 import numpy as np
 
 from ..controllers import make_controller
-from ..controllers.adaptive_lab import AdaptiveLabController
+from ..controllers.adaptive_lab import (
+    SMOOTH_ACCEL_PSD,
+    SMOOTH_FILTER_BANDWIDTH,
+    TRACKING_TUNING,
+    AdaptiveLabController,
+)
 from ..controllers.lqr import LQRController
 from ..errors import ConfigError
 from ..model.disturbances import Disturbances
@@ -45,11 +50,25 @@ DWELL = (2.0, 4.5)
 def controller_for(base):
     """The controller of the experiment: BASE's own if it is adaptive-lab or LQR (they keep
     control on a lab plant), else adaptive-lab with the prior family of BASE's motors
-    ("quanser" when it has a thrust constant, else "paper")."""
-    if isinstance(base.controller, AdaptiveLabController | LQRController):
-        return base.controller
-    name = "adaptive-lab-quanser" if base.extensions.thrust_constant is not None else "adaptive-lab"
-    return make_controller(name)
+    ("quanser" when it has a thrust constant, else "paper"). An adaptive-lab on its
+    motor-friendly defaults runs the experiment with its tracking-first estimator and
+    command filter (``TRACKING_TUNING``): the smoother defaults excite the delay and the
+    rotor lag too little to tell them apart (measured on the rigs of the identification
+    tests); other settings of a user's own are kept."""
+    controller = base.controller
+    if not isinstance(controller, AdaptiveLabController | LQRController):
+        name = (
+            "adaptive-lab-quanser"
+            if base.extensions.thrust_constant is not None
+            else "adaptive-lab"
+        )
+        controller = make_controller(name)
+    if isinstance(controller, AdaptiveLabController) and (
+        tuple(controller.accel_psd) == SMOOTH_ACCEL_PSD
+        and controller.filter_bandwidth == SMOOTH_FILTER_BANDWIDTH
+    ):
+        controller = dataclasses.replace(controller, **TRACKING_TUNING)
+    return controller
 
 
 def _steps(rng, duration, amplitude, jump, start, omega_n):
