@@ -510,6 +510,22 @@ def wait_for(predicate, seconds):
     return None
 
 
+def stop_host_mid_run(port, out, log, stop):
+    """hil against the served rig, stopped by ``stop(host)`` 0.5 s into its session; returns
+    (the rig's sessions before it, exit code, stdout, stderr)."""
+    sessions = len([e for e in events(log) if e["event"] == "session"])
+    host = hil(port, out)
+    try:
+        assert wait_for(lambda: len(events(log, after=sessions)) > 0, 60), "no session"
+        time.sleep(0.5)
+        stop(host)
+        code, stdout, stderr = finish(host)
+    finally:
+        if host.poll() is None:
+            host.kill()
+    return sessions, code, stdout, stderr
+
+
 def finish(proc, seconds=90):
     try:
         out, err = proc.communicate(timeout=seconds)
@@ -559,16 +575,8 @@ def test_serve_and_hil_run_the_lab_controller_like_the_simulation(rig_server, tm
 @pytest.mark.slow
 def test_ctrl_c_zeroes_the_motors_saves_the_record_and_exits_130(rig_server, tmp_path):
     proc, port, log = rig_server
-    sessions = len([e for e in events(log) if e["event"] == "session"])
-    host = hil(port, tmp_path)
-    try:
-        assert wait_for(lambda: len(events(log, after=sessions)) > 0, 60), "no session"
-        time.sleep(0.5)
-        host.send_signal(signal.SIGINT)
-        code, out, err = finish(host)
-    finally:
-        if host.poll() is None:
-            host.kill()
+    ctrl_c = lambda host: host.send_signal(signal.SIGINT)  # noqa: E731 - named for the reader
+    sessions, code, out, err = stop_host_mid_run(port, tmp_path, log, ctrl_c)
     assert code == 130, (out, err, events(log, after=sessions))
     summary = json.loads(out)
     assert summary["message"].startswith("interrupted (Ctrl-C) at t = ")
@@ -581,16 +589,7 @@ def test_ctrl_c_zeroes_the_motors_saves_the_record_and_exits_130(rig_server, tmp
 @pytest.mark.slow
 def test_sigterm_stops_hil_safely_with_the_record_saved(rig_server, tmp_path):
     proc, port, log = rig_server
-    sessions = len([e for e in events(log) if e["event"] == "session"])
-    host = hil(port, tmp_path)
-    try:
-        assert wait_for(lambda: len(events(log, after=sessions)) > 0, 60), "no session"
-        time.sleep(0.5)
-        host.terminate()
-        code, out, err = finish(host)
-    finally:
-        if host.poll() is None:
-            host.kill()
+    sessions, code, out, err = stop_host_mid_run(port, tmp_path, log, subprocess.Popen.terminate)
     assert code == 143, (out, err)
     assert json.loads(out)["message"].startswith("terminated (SIGTERM) at t = ")
     assert (tmp_path / "realistic-adaptive-lab.csv").exists()
@@ -601,16 +600,7 @@ def test_sigterm_stops_hil_safely_with_the_record_saved(rig_server, tmp_path):
 @pytest.mark.slow
 def test_a_killed_host_has_the_rigs_watchdog_zero_the_motors_within_50_ms(rig_server, tmp_path):
     proc, port, log = rig_server
-    sessions = len([e for e in events(log) if e["event"] == "session"])
-    host = hil(port, tmp_path)
-    try:
-        assert wait_for(lambda: len(events(log, after=sessions)) > 0, 60), "no session"
-        time.sleep(0.5)
-        host.kill()
-        host.wait(10)
-    finally:
-        if host.poll() is None:
-            host.kill()
+    sessions, *_ = stop_host_mid_run(port, tmp_path, log, subprocess.Popen.kill)
     dog = wait_for(lambda: [e for e in events(log, after=sessions) if e["event"] == "watchdog"], 5)
     assert dog, events(log, after=sessions)
     gap = dog[0]["expired_wall"] - dog[0]["last_command_wall"]
