@@ -17,8 +17,14 @@ A controller is any object with ``name``, ``signal_names``, ``init(dt)`` and
 ``step(t, y, ref, state)`` (the ``heli3dof.Controller`` protocol). Making it a frozen
 dataclass is what lets heli3dof show its configuration in summaries, write it back with
 ``--dump-toml`` and sweep its fields (``controller.kp[0]``). ``heli3dof.check_controller(PD(),
-step=True)`` says what an object lacks. It runs in the engine's Python loop (about 20 times
-slower than the compiled built-in controllers, still well under a second for a 20 s run).
+step=True)`` says what an object lacks.
+
+A plain-Python ``step`` runs in the engine's Python loop (about 30 times slower than the
+compiled built-in controllers). ``compiled(dt)`` below gives the same law as a ``numba.njit``
+step on arrays (``heli3dof.CompiledStep``): the engine then runs PD in its compiled loops, in
+``simulate_batch`` and in sweeps at the built-ins' speed, after checking it against ``step``
+on a short closed loop (docs: Python API, "At compiled speed"). ``python=True``
+(``heli3dof.run(..., python=True)``) runs ``step`` instead.
 """
 
 from __future__ import annotations
@@ -26,9 +32,30 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
+from heli3dof import CompiledStep
 from heli3dof.controllers.autopilot import thrust_and_pitch
+
+#: pd_step's parameter vector: kp (3) [N/rad], kd (3) [N s/rad], hover [N], limit [N].
+KP, KD, HOVER, LIMIT = 0, 3, 6, 7
+
+
+@numba.njit(cache=True)
+def pd_step(params, state, y, r, signals):
+    """PD.step on arrays, compiled: returns (u1, u2) [N] and writes the four signals (v1, v2
+    [N], θ* [rad], saturated). A PD has no state (``state`` is empty)."""
+    kp, kd, limit = params[KP : KP + 3], params[KD : KD + 3], params[LIMIT]
+    v1 = params[HOVER] * math.cos(y[0]) - kp[0] * (y[0] - r[0]) - kd[0] * (y[3] - r[2])
+    v2 = -kp[1] * (y[1] - r[1]) - kd[1] * (y[4] - r[3])
+    v1c, v2c = min(max(v1, -limit), limit), min(max(v2, -limit), limit)
+    u1, theta_star = thrust_and_pitch(v1c, v2c, y[0])
+    u2 = -kp[2] * (y[2] - theta_star) - kd[2] * y[5]
+    u2c = min(max(u2, -limit), limit)
+    signals[0], signals[1], signals[2] = v1c, v2c, theta_star
+    signals[3] = 1.0 if (v1c != v1 or v2c != v2 or u2c != u2) else 0.0
+    return u1, u2c
 
 
 @dataclass(frozen=True)
@@ -70,3 +97,8 @@ class PD:
         u2c = min(max(u2, -self.limit), self.limit)
         saturated = float(v1c != v1 or v2c != v2 or u2c != u2)
         return (u1, u2c), state, (v1c, v2c, theta_star, saturated)
+
+    def compiled(self, dt: float) -> CompiledStep:
+        """The same law compiled: ``pd_step`` with this configuration's gains as its params."""
+        params = np.array([*self.kp, *self.kd, self.hover, self.limit])
+        return CompiledStep(pd_step, params)

@@ -57,6 +57,7 @@ _LAZY = {
     "BatchResult": ("sim.result", "BatchResult"),
     "Controller": ("controllers.base", "Controller"),
     "check_controller": ("controllers.base", "check_controller"),
+    "CompiledStep": ("controllers.own", "CompiledStep"),
     "make_controller": ("controllers.registry", "make_controller"),
     "simulate": ("sim.engine", "simulate"),
     "simulate_batch": ("sim.engine", "simulate_batch"),
@@ -98,6 +99,7 @@ __all__ = [
     "BatchResult",
     "Controller",
     "check_controller",
+    "CompiledStep",
     "make_controller",
     "simulate",
     "simulate_batch",
@@ -136,6 +138,7 @@ if TYPE_CHECKING:  # pragma: no cover - for type checkers and IDEs
     )
     from .api import list_presets as presets
     from .controllers.base import Controller, check_controller
+    from .controllers.own import CompiledStep
     from .controllers.registry import make_controller
     from .errors import ConfigError, Heli3dofError, Heli3dofWarning
     from .identification import identify

@@ -30,7 +30,8 @@ def controller_step(kind, params, state, y, r, signals):
     return lqr_step(params, state, y, r, signals)
 
 
-#: The step function of each kind.
+#: The step function of each kind: the built-in ones, and own controllers' compiled steps as
+#: ``own.register`` adds them (a loop specialised on a kind compiles its step alone).
 STEPS = {ADAPTIVE: adaptive_step, PID: pid_step, SMC: smc_step, LQR: lqr_step,
          ADAPTIVE_LAB: adaptive_lab_step}  # fmt: skip
 
@@ -60,7 +61,8 @@ def _kind_step(kind, params, state, y, r, signals):
 
 
 def check_kind(kind) -> int:
-    """``kind`` as an int, if ``controller_step`` has a branch for it."""
-    if kind not in set(Kind):
+    """``kind`` as an int, if it has a compiled step: a built-in kind (``controller_step``
+    branches on those) or an own controller's registered one (``kind_step`` on a constant)."""
+    if kind not in STEPS:
         raise ValueError(f"no compiled step for controller kind {kind!r}; kinds: {list(Kind)}")
     return int(kind)

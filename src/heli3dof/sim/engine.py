@@ -1,6 +1,7 @@
 """Simulate closed loops: ``simulate`` (one run, any controller) and ``simulate_batch``
-(N runs of a built-in controller in parallel), on the compiled loop of ``kernels`` or, for a
-batch, the lane kernel of ``lanes`` (blocks of runs with the plant in SIMD lanes).
+(N runs of a compiled controller in parallel), on the compiled loop of ``kernels`` or, for a
+batch, the lane kernel of ``lanes`` (blocks of runs with the plant in SIMD lanes). Compiled
+are the built-in controllers and own ones with a ``compiled(dt)`` step (``controllers.own``).
 
 Controllers written in plain Python run in ``kernels.python_loop``, made of the same
 compiled pieces; with ``NUMBA_DISABLE_JIT=1`` the compiled loop runs as plain Python,
@@ -18,8 +19,9 @@ import numba
 import numpy as np
 
 from ..compiling import deferred_interrupt
-from ..controllers.base import Guarded, check_controller, has_kernel
+from ..controllers.base import Guarded, check_controller
 from ..controllers.dispatch import check_kind
+from ..controllers.own import kernel_of, runs_compiled
 from ..errors import ConfigError
 from ..jit import prune_stale_caches
 from ..model.disturbances import Disturbances
@@ -139,7 +141,9 @@ def simulate(
 
     ``extensions`` and ``sensors`` add what a lab helicopter has (off by default: the paper's
     ideal plant and full-state feedback); ``seed`` draws the sensor noise. Built-in
-    controllers run in the compiled loop unless ``python`` is true; any other object
+    controllers and own ones with a ``compiled(dt)`` step (checked against their Python
+    step, ``controllers.own``) run in the compiled loop unless ``python`` is true (then
+    their Python ``step`` runs); any other object
     following the controller protocol runs in the same loop as plain Python. ``name``
     labels the run (its scenario) in ``SimResult.info``.
     """
@@ -170,8 +174,8 @@ def simulate(
         Sensing(sensors.vector(dt), sensors.noise(n, seed)),
         Timing(dt, substeps, limits.vector(dt)), record,
     )  # fmt: skip
-    if has_kernel(controller) and not python:
-        kind, cp, cs = controller.kernel(dt)
+    if runs_compiled(controller) and not python:
+        kind, cp, cs = kernel_of(controller, dt)
         control = Control(check_kind(kind), cp, cs.copy())
         with deferred_interrupt():  # a Ctrl-C inside the kernel would crash numba's boxing
             status, k_end = kernels.loop_for(control.kind, extensions.active)(
@@ -328,12 +332,12 @@ def simulate_batch(
     if controllers is not None:
         controllers = list(controllers)
     probe = controllers[0] if controller is None and controllers else controller
-    if not has_kernel(probe):
+    if not runs_compiled(probe):
         check_controller(probe)
         raise ConfigError(
-            f"simulate_batch runs built-in controllers (compiled kernels); {probe.name!r} "
-            f"is a plain-Python controller: run it with simulate(), one run at a time, or in "
-            f"a sweep (heli3dof.sweep), which does that for it"
+            f"simulate_batch runs compiled controllers (built-in, or with a compiled(dt) step); "
+            f"{probe.name!r} is a plain-Python controller: run it with simulate(), one run at a "
+            f"time, or in a sweep (heli3dof.sweep), which does that for it"
         )
     n, substeps = checks.samples(duration, fs), checks.substeps(substeps)
     dt = 1.0 / fs
@@ -364,7 +368,9 @@ def simulate_batch(
                     controllers=controllers)  # fmt: skip
         return _split_batch(controller, args, extended, kw)
     shared = controllers is None  # one kernel for all (LQR's is a Riccati solve)
-    per_run_kernels = [controller.kernel(dt)] * N if shared else [c.kernel(dt) for c in configs]
+    per_run_kernels = (
+        [kernel_of(controller, dt)] * N if shared else [kernel_of(c, dt) for c in configs]
+    )
     kind = check_kind(per_run_kernels[0][0])
     CP = np.array([k[1] for k in per_run_kernels])
     CS = np.array([k[2] for k in per_run_kernels])

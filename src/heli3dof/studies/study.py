@@ -37,6 +37,7 @@ import numpy as np
 
 from ..analysis.rows import result_row
 from ..controllers import make_controller
+from ..controllers.own import runs_compiled
 from ..errors import ConfigError
 from ..scenario import PAPER_PRESETS, PRESETS
 from ..sweep.chunk import run_chunk
@@ -168,7 +169,7 @@ def _entry(name: str, tuned: dict) -> Entry:
             controller, source = given, "tuned: given configuration"
     except ConfigError as exc:
         return Entry(name, None, "defaults" if given is None else "tuned", error=str(exc))
-    return Entry(name, controller, source, python=not hasattr(controller, "kernel"))
+    return Entry(name, controller, source, python=not runs_compiled(controller))
 
 
 # ----------------------------------------------------------------------------- runs

@@ -2,7 +2,8 @@
 
 ``run_chunk`` is pure (its rows depend only on the spec and the run range) and holds at most
 one chunk of scenarios at a time, no time series; it is what a Dask task runs. A user
-controller (``module:Class``, no compiled kernel) runs its rows one by one through
+controller (``module:Class``) with a ``compiled(dt)`` step runs in the batch engine as a
+built-in does; one without runs its rows one by one through
 ``Scenario.run`` (the engine's Python loop); its metrics are the same compiled function's.
 """
 
@@ -14,7 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..analysis.rows import batch_columns
-from ..controllers.base import has_kernel
+from ..controllers.own import kernel_of, runs_compiled
 from ..sim.engine import simulate_batch
 from ..sim.metrics import METRIC_NAMES
 from .sampling import build_controllers, build_scenarios, draws, values
@@ -38,7 +39,7 @@ class _SharedKernel:
 
     def kernel(self, dt: float):
         if dt not in self._kernels:
-            self._kernels[dt] = self.controller.kernel(dt)
+            self._kernels[dt] = kernel_of(self.controller, dt)
         return self._kernels[dt]
 
 
@@ -137,7 +138,7 @@ def prepare_chunk(spec: SweepSpec, start: int, stop: int) -> Prepared:
                 prepared.message[k * m + j] = f"invalid sample: {bad}"
         if not ok:
             continue
-        if not has_kernel(ctrls[ok[0]]):  # a user controller: the Python loop
+        if not runs_compiled(ctrls[ok[0]]):  # a plain-Python controller: the Python loop
             runs = [
                 dataclasses.replace(scenarios[k], controller=ctrls[k], seed=int(d.seed[k]))
                 for k in ok
