@@ -105,7 +105,12 @@ def kernel_of(controller, dt: float) -> tuple[int, np.ndarray, np.ndarray]:
     Python step (once per class, step and sample time ``dt`` [s])."""
     if has_kernel(controller):
         return controller.kernel(dt)
-    compiled = call_user(controller, f"compiled(dt={dt:g})", controller.compiled, dt)
+    try:
+        compiled = call_user(controller, f"compiled(dt={dt:g})", controller.compiled, dt)
+    except ConfigError as exc:
+        if str(exc).startswith("controller "):
+            raise
+        raise ConfigError(f"controller {controller.name!r} compiled(dt={dt:g}): {exc}") from None
     if not isinstance(compiled, CompiledStep):
         raise ConfigError(f"controller {controller.name!r} compiled(dt) must return a "
                           f"heli3dof.CompiledStep, got {type(compiled).__name__}")  # fmt: skip
