@@ -93,19 +93,24 @@ def main(argv=None) -> int:
     if args.json:
         print(json.dumps(out, indent=1))
         return 0
+    load = f"load {load_before:.2f} -> {out['load_after']:.2f}"
     print(f"nominal, 20 s runs, {args.runs} plants (mass factor U(0.5, 2)); "
-          f"{out['threads']} numba threads; load {load_before:.2f} -> {out['load_after']:.2f}")  # fmt: skip
+          f"{out['threads']} numba threads; {load}")  # fmt: skip
     print(f"  warm-up (compile or cache load, check): {warm:.1f} s")
     labels = {"python": f"own PD, Python step ({count} x simulate(python=True))",
               "compiled": "own PD, compiled step (simulate_batch, threaded)",
               "pid": "built-in pid (simulate_batch, threaded)"}  # fmt: skip
     for name, label in labels.items():
         print(f"  {label:58s} {rates[name]:9.1f} runs/s")
-    print(f"  compiled PD / Python PD: {out['compiled_over_python']:.1f}x; "
-          f"compiled PD / built-in pid: {out['compiled_over_pid']:.2f}x")
+    print(
+        f"  compiled PD / Python PD: {out['compiled_over_python']:.1f}x; "
+        f"compiled PD / built-in pid: {out['compiled_over_pid']:.2f}x"
+    )
     same = "bit for bit" if out["sigma_e_identical"] else "NOT identical"
-    print(f"  σ_e of the compiled PD vs the Python PD on {count} runs: {same} "
-          f"(max |Δ| {out['max_sigma_e_difference']:.3g})")
+    print(
+        f"  σ_e of the compiled PD vs the Python PD on {count} runs: {same} "
+        f"(max |Δ| {out['max_sigma_e_difference']:.3g})"
+    )
     return 0
 
 

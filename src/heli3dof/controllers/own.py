@@ -132,9 +132,10 @@ def register(step) -> int:
 
 
 def _digest(step) -> str:
-    """Digest of what numba compiles into ``step``: the code, source file and the simple
-    globals and closure values of it and of every njit function it reaches by name. A value
-    without a stable form (an object's repr with its address) only costs a cache miss."""
+    """Digest of what numba compiles into ``step``: the source file and the simple globals and
+    closure values of it and of every njit function it reaches by name (``helper(...)`` or
+    ``module.helper(...)``). A value without a stable form (a repr with an address) only costs
+    a cache miss."""
     digest, seen, todo = hashlib.sha256(), set(), [step]
     while todo:
         func = todo.pop().py_func
@@ -158,8 +159,10 @@ def _digest(step) -> str:
                 todo.append(value)
             elif isinstance(value, np.ndarray):
                 digest.update(f"{name}{value.dtype}{value.shape}".encode() + value.tobytes())
-            elif isinstance(value, types.ModuleType):
+            elif isinstance(value, types.ModuleType):  # and the njit functions it gives
                 digest.update(f"{name}={value.__name__}".encode())
+                todo += [f for f in (getattr(value, a, None) for a in names)
+                         if isinstance(f, Dispatcher)]  # fmt: skip
             else:
                 digest.update(f"{name}={value!r}".encode())
     return digest.hexdigest()
