@@ -224,3 +224,20 @@ def test_the_cli_reports_a_refused_compiled_step_in_one_line(monkeypatch, tmp_pa
     assert main(["run", "nominal", "--controller", "bad_ctl:Off", "--out", str(tmp_path)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert err[-1].startswith("heli3dof: error: controller 'pd' compiled step at sample 0")
+
+
+def test_the_benchmark_times_what_it_says(capsys):
+    import importlib.util
+    import json
+
+    path = ROOT / "benchmarks" / "bench_own_controller.py"
+    spec = importlib.util.spec_from_file_location("bench_own_controller", path)
+    bench = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bench)
+    assert bench.main(["--runs", "4", "--python-runs", "2", "--repeat", "1", "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert d["sigma_e_identical"] is True and d["max_sigma_e_difference"] == 0.0
+    rates = d["runs_per_s"]
+    assert rates["compiled"] == 4 / d["best_s"]["compiled"]
+    assert rates["python"] == 2 / d["best_s"]["python"]
+    assert d["compiled_over_pid"] == rates["compiled"] / rates["pid"]

@@ -25,6 +25,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from numba import typeof
 from numba.core import types as nbtypes
 from numba.core.dispatcher import Dispatcher
 from numba.core.errors import NumbaError
@@ -183,14 +184,16 @@ def _summary(exc: Exception) -> str:
 def _call(controller, compiled: CompiledStep, state, y, r, signals) -> tuple[float, float]:
     """The compiled step called from Python on one sample, with its return type checked."""
     where = f"controller {controller.name!r} compiled step"
+    args = (np.array(compiled.params), state, y, r, signals)
     try:
-        output = compiled.step(np.array(compiled.params), state, y, r, signals)
+        output = compiled.step(*args)
     except NumbaError as exc:
         raise ConfigError(f"{where} does not compile for step(params, state, y, r, signals), "
                           f"all 1-D float64 arrays: {_summary(exc)}") from None  # fmt: skip
     except Exception as exc:
         raise ConfigError(f"{where} raised {type(exc).__name__}: {exc}") from None
-    returned = compiled.step.nopython_signatures[-1].return_type
+    overload = compiled.step.overloads.get(tuple(map(typeof, args)))
+    returned = overload.signature.return_type if overload is not None else type(output)
     if returned != nbtypes.UniTuple(nbtypes.float64, 2):
         raise ConfigError(f"{where} must return (u1, u2) as two floats [N], it returns "
                           f"{returned}")  # fmt: skip
@@ -213,7 +216,7 @@ def check_against_python(controller, compiled: CompiledStep, dt: float) -> None:
     ref = Reference(eps=(Steps(times, levels),), psi=(Steps(times, levels[::-1]),))
     table = ref.sample(np.arange(n) * dt)
     plant, tau, x = HeliParams().vector(), np.zeros(3), np.array(CHECK_X0, float)
-    state = controller.init(dt)
+    state = call_user(controller, f"init(dt={dt:g})", controller.init, dt)
     c_state = np.full(n_state + 1, _UNSET)
     c_state[:n_state] = compiled.state
     names = ("u1", "u2", *controller.signal_names)
