@@ -1,7 +1,8 @@
 """Own controllers at compiled speed: the example PD's Python step, its compiled step and the
 built-in ``pid`` on the same batch (a script, not a test).
 
-    python benchmarks/bench_own_controller.py [--runs 200] [--python-runs 40] [--repeat 3] [--json]
+    python benchmarks/bench_own_controller.py [--runs 200] [--python-runs 40] [--repeat 3]
+        [--cold] [--json]
 
 Run from the repository root (``examples.my_controller`` is imported from there). Times, in
 one process, ``--runs`` runs of the ``nominal`` preset (20 s at 100 Hz, 10 RK4 substeps) with
@@ -13,9 +14,14 @@ plant mass factors drawn from U(0.5, 2) by a seeded generator:
 3. the built-in ``pid`` in the same ``simulate_batch``.
 
 The compile or cache load (and the compiled step's check against the Python one) is done
-before the timing. Each rate is the best of ``--repeat`` rounds, interleaved so a change of
-load hits all three; the script prints runs/s and the ratios, and checks that the compiled PD
-gives the Python PD's σ_e (it is the same arithmetic: bit for bit).
+before the timing. ``--cold`` also times what a new compiled step costs: a copy of the example
+with a fresh comment (so a new kind, compiled anew) is run twice in fresh interpreters, each
+timing its first ``heli3dof.run("nominal")`` (the check and the single-run loop) and its first
+threaded ``simulate_batch`` (the parallel lane batch); the second loads them from the cache.
+
+Each rate is the best of ``--repeat`` rounds, interleaved so a change of load hits all three;
+the script prints runs/s and the ratios, and checks that the compiled PD gives the Python PD's
+σ_e (it is the same arithmetic: bit for bit).
 """
 
 from __future__ import annotations
@@ -23,7 +29,9 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -32,11 +40,49 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 
 
+COLD = """
+import json, os, sys, time
+sys.path.insert(0, sys.argv[1])
+import heli3dof
+from heli3dof.scenario import PRESETS
+from probe_pd import PD
+s = PRESETS["nominal"]
+t0 = time.perf_counter()
+heli3dof.run("nominal", controller=PD())
+t1 = time.perf_counter()
+heli3dof.simulate_batch([s.plant] * 4, PD(), s.reference, duration=s.duration, x0=s.x0)
+t2 = time.perf_counter()
+print(json.dumps({"run_s": t1 - t0, "batch_s": t2 - t1, "load": os.getloadavg()[0]}))
+"""
+
+
+def cold() -> list[dict]:
+    """First run and first batch [s] of a new compiled step, in two fresh interpreters."""
+    text = (ROOT / "examples" / "my_controller.py").read_text()
+    with tempfile.TemporaryDirectory() as folder:
+        probe = Path(folder) / "probe_pd.py"
+        probe.write_text(f"{text}\n# a new step for the cold-compile probe: {time.time_ns()}\n")
+        env = {**os.environ, "HELI3DOF_COMPILE_NOTICE": "0"}
+        return [
+            json.loads(
+                subprocess.run(
+                    [sys.executable, "-c", COLD, folder],
+                    env=env,
+                    text=True,
+                    capture_output=True,
+                    check=True,
+                ).stdout
+            )  # fmt: skip
+            for _ in range(2)
+        ]
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--runs", type=int, default=200, help="runs of the batch")
     ap.add_argument("--python-runs", type=int, default=40, help="runs timed on the Python step")
     ap.add_argument("--repeat", type=int, default=3, help="interleaved rounds; best is kept")
+    ap.add_argument("--cold", action="store_true", help="also time a new step's compiles")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args(argv)
     sys.path.insert(0, str(ROOT))
@@ -89,6 +135,7 @@ def main(argv=None) -> int:
         "sigma_e_identical": bool(np.array_equal(sigma_python, sigma_compiled)),
         "max_sigma_e_difference": float(np.max(np.abs(sigma_python - sigma_compiled))),
         "load_before": load_before, "load_after": os.getloadavg()[0],
+        "cold": cold() if args.cold else None,
     }  # fmt: skip
     if args.json:
         print(json.dumps(out, indent=1))
@@ -111,6 +158,9 @@ def main(argv=None) -> int:
         f"  σ_e of the compiled PD vs the Python PD on {count} runs: {same} "
         f"(max |Δ| {out['max_sigma_e_difference']:.3g})"
     )
+    for label, probe in zip(("new step", "next process"), out["cold"] or (), strict=False):
+        print(f"  {label}: first run {probe['run_s']:.1f} s, first threaded batch "
+              f"{probe['batch_s']:.1f} s (load {probe['load']:.2f})")  # fmt: skip
     return 0
 
 
