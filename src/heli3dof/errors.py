@@ -12,3 +12,17 @@ class ConfigError(Heli3dofError, ValueError):
 class Heli3dofWarning(UserWarning):
     """Something a run does that its author probably did not mean (e.g. a disturbance after
     the end of the run, which never acts)."""
+
+
+def warn(message: str, category: type[Warning] = Heli3dofWarning) -> None:
+    """``warnings.warn`` attributed to the first caller outside heli3dof, so that a warning
+    points at the user's line, not at the module of the package that noticed the problem."""
+    import os
+    import sys
+    import warnings
+
+    package = os.path.dirname(__file__) + os.sep
+    frame, level = sys._getframe(1), 2
+    while frame is not None and frame.f_code.co_filename.startswith(package):
+        frame, level = frame.f_back, level + 1
+    warnings.warn(message, category, stacklevel=level)

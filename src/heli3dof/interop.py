@@ -155,14 +155,12 @@ def _operating_point(at, plant, inputs: str, names) -> tuple[np.ndarray, np.ndar
     if inputs == "virtual" or abs(math.cos(x0[0])) > 1e-12:
         drift = dynamics(x0, u0, plant, inputs)
         if np.max(np.abs(drift)) > 1e-9:
-            import warnings
+            from .errors import warn
 
-            from .errors import Heli3dofWarning
-
-            warnings.warn(
+            warn(
                 f"linearize: the operating point is not an equilibrium (dx/dt = "
                 f"{np.round(drift, 6).tolist()}); the linear model describes deviations "
-                f"from it and drops that drift", Heli3dofWarning, stacklevel=3,
+                f"from it and drops that drift"
             )  # fmt: skip
     return x0, u0
 

@@ -91,16 +91,13 @@ def check_controller(obj, *, step: bool = False, dt: float = 0.01) -> None:
     if not step:
         return
     import dataclasses
-    import warnings
 
-    from ..errors import Heli3dofWarning
+    from ..errors import warn
 
     if not dataclasses.is_dataclass(obj):
-        warnings.warn(
+        warn(
             f"controller {obj.name!r} is not a dataclass: its configuration cannot be shown in "
             "summaries, dumped to a scenario file or swept",
-            Heli3dofWarning,
-            stacklevel=2,
         )
     state = call_user(obj, f"init(dt={dt:g})", obj.init, dt)
     output = call_user(obj, "step at hover", obj.step, 0.0, np.zeros(6), np.zeros(6), state)
@@ -109,7 +106,7 @@ def check_controller(obj, *, step: bool = False, dt: float = 0.01) -> None:
         raise ConfigError(f"controller {obj.name!r} step() at hover returned non-finite values")
     problem = _theta_star_problem(obj, dt)
     if problem:
-        warnings.warn(f"controller {obj.name!r} {problem}", Heli3dofWarning, stacklevel=2)
+        warn(f"controller {obj.name!r} {problem}")
 
 
 #: The probes of ``check_controller``'s θ* check: a pitched arm at rest, and a yaw error.

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import ConfigError, Heli3dofWarning
+from ..errors import ConfigError, Heli3dofWarning, warn
 from .records import Record, read_record, read_records
 
 
@@ -74,7 +74,7 @@ def identify(records, *, model: str = "lab", holdout: float = 0.3, lengths=None,
     result = Identification(outcome, DEFAULT_LENGTHS if lengths is None else lengths)
     said += result.unpinned()
     for message in said:
-        warnings.warn(message, Heli3dofWarning, stacklevel=2)
+        warn(message)
     return Identification(outcome, result.lengths, tuple(said))
 
 

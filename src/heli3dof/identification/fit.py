@@ -38,7 +38,6 @@ from __future__ import annotations
 
 import math
 import time
-import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -46,7 +45,7 @@ import scipy.optimize
 import scipy.signal
 import scipy.sparse
 
-from ..errors import ConfigError, Heli3dofWarning
+from ..errors import ConfigError, warn
 from ..model.extensions import VECTOR as EXT_VECTOR
 from ..model.params import VECTOR as PLANT_VECTOR
 from ..validate import choice, integer, number
@@ -548,10 +547,6 @@ def _covariance(model: Model, z, res_w):
     return scale * Ainv @ B @ Ainv, Ainv * float(res_w @ res_w) / dof
 
 
-def _warn(message):
-    warnings.warn(message, Heli3dofWarning, stacklevel=3)
-
-
 def _excitation(records: list[Record], segments: list[Segment], names):
     """A ConfigError naming the lumped parameters that nothing in the records excites."""
     u = np.concatenate([records[s.record].u[s.start : s.stop] for s in segments])
@@ -744,9 +739,9 @@ def fit(records: list[Record], options: Options = Options()) -> FitOutcome:
         for c in np.flatnonzero(~keep):
             rows = train.clip_rows()[c]
             name = records[int(train.record_of[rows[0]])].name
-            _warn(f"record {name!r}: the clip t = {train.t[rows[0]]:.2f}–"
-                  f"{train.t[rows[-1]]:.2f} s is left out: its residual is {level[c]:.0f}× "
-                  f"the typical clip's (a joint stop, a bump?)")  # fmt: skip
+            warn(f"record {name!r}: the clip t = {train.t[rows[0]]:.2f}–"
+                 f"{train.t[rows[-1]]:.2f} s is left out: its residual is {level[c]:.0f}× "
+                 f"the typical clip's (a joint stop, a bump?)")  # fmt: skip
         theta_off = sol.x[: m.ng + 2 * m.R]
         x0 = m.unpack(sol.x)[2][keep]
         train = train.subset(keep)

@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import ConfigError, Heli3dofWarning
+from ..errors import ConfigError, warn
 
 ANGLES = ("y_eps", "y_psi", "y_theta")
 EXACT_ANGLES = ("eps", "psi", "theta")
@@ -131,10 +131,6 @@ def read_records(paths) -> list[Record]:
     return records
 
 
-def _warn(message: str) -> None:
-    warnings.warn(message, Heli3dofWarning, stacklevel=3)
-
-
 def loss_of_control(record: Record) -> int | None:
     """The first sample of ``record`` after which control was lost (None if it kept it):
     |ε| or |θ| past ``LOSS_ANGLE``, or ε or θ held still for ``HELD_TIME`` (within two
@@ -211,9 +207,9 @@ def usable(records: list[Record], min_samples: int = 50) -> list[Segment]:
         lost = loss_of_control(r)
         if lost is not None:
             end = max(0, lost - int(round(HELD_TIME / r.dt)))
-            _warn(f"record {r.name!r} lost control at t = {r.t[lost]:.2f} s (the arm left "
-                  f"|angle| < {LOSS_ANGLE} rad or rested on a stop); fitted up to "
-                  f"t = {r.t[max(end - 1, 0)]:.2f} s")  # fmt: skip
+            warn(f"record {r.name!r} lost control at t = {r.t[lost]:.2f} s (the arm left "
+                 f"|angle| < {LOSS_ANGLE} rad or rested on a stop); fitted up to "
+                 f"t = {r.t[max(end - 1, 0)]:.2f} s")  # fmt: skip
             n = end
         nonfinite = ~(np.all(np.isfinite(r.y[:n]), axis=1) & np.all(np.isfinite(r.u[:n]), axis=1))
         bad = nonfinite.copy()
@@ -221,19 +217,19 @@ def usable(records: list[Record], min_samples: int = 50) -> list[Segment]:
         if contact.any():
             margin = int(round(STOP_MARGIN / r.dt))
             near = np.convolve(contact, np.ones(2 * margin + 1), mode="same") > 0
-            _warn(f"record {r.name!r}: the arm reaches the same extreme angle again and again "
-                  f"(a joint stop, {int(contact.sum())} samples, first at "
-                  f"t = {r.t[np.argmax(contact)]:.2f} s); those stretches ± {STOP_MARGIN} s "
-                  f"are left out (the model has no stops)")  # fmt: skip
+            warn(f"record {r.name!r}: the arm reaches the same extreme angle again and again "
+                 f"(a joint stop, {int(contact.sum())} samples, first at "
+                 f"t = {r.t[np.argmax(contact)]:.2f} s); those stretches ± {STOP_MARGIN} s "
+                 f"are left out (the model has no stops)")  # fmt: skip
             bad |= near
         gaps = np.flatnonzero(np.diff(r.t[:n]) > 1.5 * r.dt) + 1
         if nonfinite.any():
-            _warn(f"record {r.name!r}: {int(nonfinite.sum())} row(s) with NaN or inf (first "
-                  f"at row {int(np.argmax(nonfinite)) + 2}); fitted around them")  # fmt: skip
+            warn(f"record {r.name!r}: {int(nonfinite.sum())} row(s) with NaN or inf (first "
+                 f"at row {int(np.argmax(nonfinite)) + 2}); fitted around them")  # fmt: skip
         if gaps.size:
             largest = float(np.max(np.diff(r.t[:n]))) if n > 1 else 0.0
-            _warn(f"record {r.name!r}: {gaps.size} gap(s) in t (largest {largest:.3g} s, "
-                  f"first at t = {r.t[gaps[0]]:.3g} s); fitted as separate segments")  # fmt: skip
+            warn(f"record {r.name!r}: {gaps.size} gap(s) in t (largest {largest:.3g} s, "
+                 f"first at t = {r.t[gaps[0]]:.3g} s); fitted as separate segments")  # fmt: skip
         cuts = np.zeros(n + 1, bool)
         cuts[gaps] = True
         start = None
@@ -245,7 +241,7 @@ def usable(records: list[Record], min_samples: int = 50) -> list[Segment]:
             elif start is None:
                 start = k
         if not any(s.record == i for s in out):
-            _warn(f"record {r.name!r}: no stretch of {min_samples} usable samples; left out")
+            warn(f"record {r.name!r}: no stretch of {min_samples} usable samples; left out")
     if not out:
         raise ConfigError(f"no usable data: every record is shorter than {min_samples} "
                           f"contiguous finite samples before any loss of control")  # fmt: skip

@@ -32,12 +32,11 @@ import select
 import socket
 import sys
 import time
-import warnings
 from pathlib import Path
 
 import numpy as np
 
-from ..errors import ConfigError, Heli3dofWarning
+from ..errors import ConfigError, warn
 from ..io import atomic_write
 from . import protocol as P
 
@@ -104,8 +103,8 @@ class SimulatedRig:
         self.plant.reset()
         self.plant.step(0.0, 0.0)  # load the compiled step before serving
         if not _loopback(host):
-            warnings.warn(f"rig serve binds {host!r}, not loopback: any host that reaches it "
-                          "can drive the motors", Heli3dofWarning, stacklevel=2)  # fmt: skip
+            warn(f"rig serve binds {host!r}, not loopback: any host that reaches it can drive "
+                 "the motors")  # fmt: skip
         self.sock = socket.socket(socket.AF_INET6 if ":" in host else socket.AF_INET,
                                   socket.SOCK_DGRAM)  # fmt: skip
         try:

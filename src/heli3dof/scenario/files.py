@@ -233,7 +233,17 @@ def read_toml(path, what: str = "scenario file") -> dict:
 def load(path) -> Scenario:
     """A scenario from a TOML file (see ``read_toml`` for the errors); a ``[controller]
     class`` is imported from the current folder, ``PYTHONPATH`` or the file's folder."""
-    return from_dict(read_toml(path), default_name=Path(path).stem, search=(Path(path).parent,))
+    return from_file(path, from_dict)
+
+
+def from_file(path, build, what: str = "scenario file"):
+    """``build(document, default_name=the file's stem, search=(the file's folder,))`` on the
+    TOML file at ``path``; its ``ConfigError`` names the file."""
+    data = read_toml(path, what)
+    try:
+        return build(data, default_name=Path(path).stem, search=(Path(path).parent,))
+    except ConfigError as exc:
+        raise ConfigError(f"{path}: {exc}") from None
 
 
 def configured(name_or_path: str, controller: str | None = None, overrides=None) -> Scenario:

@@ -86,8 +86,9 @@ PRESETS: dict[str, Scenario] = PAPER_PRESETS | {
                              "encoders, noise, delay, estimated rates (not in the paper)"),
         Scenario("quanser-nominal", plant=quanser_params(), reference=PAPER_REFERENCE,
                  extensions=QUANSER_EXTENSIONS, sensors=LAB_SENSORS, figure="—",
-                 description="Quanser 3-DOF Helicopter: its parameters, ±24 V motors, "
-                             "encoders, friction, rotor lag, stops (not in the paper)"),
+                 description="Quanser 3-DOF Helicopter: its published parameters, ±24 V "
+                             "motors, encoders, stops; friction and rotor lag plausible, not "
+                             "identified (not in the paper)"),
     )
 }  # fmt: skip
 

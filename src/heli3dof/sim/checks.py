@@ -27,12 +27,11 @@ import contextlib
 import dataclasses
 import math
 import os
-import warnings
 from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import ConfigError, Heli3dofWarning
+from ..errors import ConfigError, warn
 from ..model.params import VECTOR as PLANT_VECTOR
 from ..model.references import Sine, Steps
 from ..validate import integer, number
@@ -225,10 +224,10 @@ def run_inputs(duration, fs, n, steps, reference, disturbances, extensions, sens
                               ("offsets", disturbances.offsets, "start")):  # fmt: skip
         for i, item in enumerate(items):
             if getattr(item, attr) > duration:
-                warnings.warn(
+                warn(
                     f"disturbances.{kind}[{i}].{attr} {getattr(item, attr):g} s is after the end "
-                    f"of the run ({duration:g} s): it never acts", Heli3dofWarning, stacklevel=3,
-                )  # fmt: skip
+                    f"of the run ({duration:g} s): it never acts"
+                )
     reference_values(reference, fs, n)
     plant_values(plant)
     if sensors.delay >= n:

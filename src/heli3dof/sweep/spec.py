@@ -43,14 +43,13 @@ import hashlib
 import math
 import re
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 
 from ..controllers import make_controller
 from ..controllers.registry import check_names
 from ..errors import ConfigError
-from ..scenario import Scenario, preset, read_toml
+from ..scenario import Scenario, from_file, preset
 from ..scenario import from_dict as scenario_from_dict
 from ..scenario.paths import apply, change_tree, parse_path, value_at
 from ..validate import integer, number
@@ -348,9 +347,7 @@ def from_dict(data: dict, *, default_name: str = "sweep", search=()) -> SweepSpe
 
 def load(path) -> SweepSpec:
     """A sweep spec from a TOML file; syntax errors become ConfigError with the file name."""
-    return from_dict(
-        read_toml(path, "sweep file"), default_name=Path(path).stem, search=(Path(path).parent,)
-    )
+    return from_file(path, from_dict, "sweep file")
 
 
 def grid_values(spec: SweepSpec, points: np.ndarray) -> list[np.ndarray]:
