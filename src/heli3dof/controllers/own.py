@@ -15,6 +15,7 @@ disagree.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import inspect
 import math
@@ -133,7 +134,7 @@ def register(step) -> int:
 
 
 def _digest(step) -> str:
-    """Digest of what numba compiles into ``step``: the source file and the simple globals and
+    """Digest of what numba compiles into ``step``: the code, source file and simple globals and
     closure values of it and of every njit function it reaches by name (``helper(...)`` or
     ``module.helper(...)``). A value without a stable form (a repr with an address) only costs
     a cache miss."""
@@ -144,9 +145,9 @@ def _digest(step) -> str:
             continue
         seen.add(func)
         digest.update(f"{func.__module__}.{func.__qualname__}\0".encode())
-        source = inspect.getsourcefile(func)
-        if source and Path(source).is_file():
-            digest.update(Path(source).read_bytes())
+        digest.update(_code_bytes(func.__code__))  # also where no source file is (a notebook)
+        with contextlib.suppress(TypeError, OSError):
+            digest.update(Path(inspect.getsourcefile(func) or "").read_bytes())
         names = func.__code__.co_names + func.__code__.co_freevars
         cells = dict(zip(func.__code__.co_freevars, func.__closure__ or (), strict=True))
         for name in names:
@@ -167,6 +168,13 @@ def _digest(step) -> str:
             else:
                 digest.update(f"{name}={value!r}".encode())
     return digest.hexdigest()
+
+
+def _code_bytes(code: types.CodeType) -> bytes:
+    """A code object's bytecode, constants and names (``marshal``'s bytes vary with reference
+    counts)."""
+    consts = [_code_bytes(c) if isinstance(c, types.CodeType) else c for c in code.co_consts]
+    return code.co_code + repr((consts, code.co_names, code.co_varnames)).encode()
 
 
 def _summary(exc: Exception) -> str:
