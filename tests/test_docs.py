@@ -10,8 +10,8 @@ from pathlib import Path
 import pytest
 
 from heli3dof.controllers.registry import CONTROLLERS
+from heli3dof.scenario.fields_doc import CONTROLLER_DOCS, DOCS, SECTIONS, markdown
 from heli3dof.scenario.files import TOP_KEYS
-from heli3dof.scenario.reference import CONTROLLER_DOCS, DOCS, SECTIONS, markdown
 
 ROOT = Path(__file__).resolve().parents[1]
 

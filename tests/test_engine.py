@@ -21,7 +21,7 @@ from heli3dof.model.disturbances import Disturbances, InputTorque, MeasurementOf
 from heli3dof.model.params import HeliParams
 from heli3dof.model.references import Reference, Steps
 from heli3dof.sim.engine import Limits, simulate, simulate_batch
-from heli3dof.sim.metrics import METRIC_NAMES
+from heli3dof.sim.metric_kernels import METRIC_NAMES
 
 P = HeliParams()
 NOMINAL = scenarios.PRESETS["nominal"]

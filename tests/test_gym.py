@@ -109,7 +109,7 @@ def test_a_lost_episode_terminates_and_pays_for_the_time_left():
 
 
 def test_the_return_is_minus_the_weighted_eq15_integrals():
-    from heli3dof.analysis.metrics import run_metrics
+    from heli3dof.analysis.run_metrics import run_metrics
 
     _, _, _, _, total, episode = run_pid("residual", "nominal")
     m = run_metrics(dataclasses.replace(episode, controller=make_controller("pid")).run())

@@ -28,7 +28,7 @@ def test_compiled_modules_are_the_kernels_and_what_they_import():
         assert kept in names
     # nothing downstream of the engine: an edit there must not recompile a kernel
     downstream = ("cli.py", "api.py", "report/write.py", "studies/compare.py", "sweep/runner.py",
-            "scenario/files.py", "plots.py", "__init__.py", "analysis/metrics.py")  # fmt: skip
+            "scenario/files.py", "plots.py", "__init__.py", "analysis/run_metrics.py")  # fmt: skip
     for free in downstream:
         assert free not in names
 

@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 
 from heli3dof.analysis.events import settling_time
-from heli3dof.analysis.metrics import metrics_dict
+from heli3dof.analysis.run_metrics import metrics_dict
 from heli3dof.controllers import AdaptiveController
 from heli3dof.model.params import REGRESSOR_NAMES, HeliParams
-from heli3dof.sim.metrics import METRIC_NAMES, N_METRICS, tracking_metrics
+from heli3dof.sim.metric_kernels import METRIC_NAMES, N_METRICS, tracking_metrics
 from heli3dof.sim.result import RunInfo, SimResult
 
 DT = 0.01

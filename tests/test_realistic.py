@@ -32,7 +32,7 @@ from heli3dof.model.extensions import (
 from heli3dof.model.params import QUANSER_THRUST_CONSTANT, HeliParams
 from heli3dof.model.sensors import Sensors, sense, sensor_buffers
 from heli3dof.sim.engine import AUX_NAMES, Limits, simulate, simulate_batch
-from heli3dof.sim.metrics import METRIC_NAMES
+from heli3dof.sim.metric_kernels import METRIC_NAMES
 
 P = HeliParams()
 PV = P.vector()

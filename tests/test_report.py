@@ -16,7 +16,7 @@ import pytest
 import heli3dof
 from heli3dof import plots
 from heli3dof.analysis.events import convergence_time, recovery_after
-from heli3dof.analysis.measures import TOL, comparison_rows, measure
+from heli3dof.analysis.report_numbers import TOL, comparison_rows, measure
 from heli3dof.controllers import make_controller
 from heli3dof.report import claims, judges, outline, reproduce, write
 from heli3dof.report.claims import CLAIMS, COMPARISON
@@ -282,7 +282,7 @@ def test_report_sections_and_provenance(reproduced, text):
         ("robust", "Robust variant (adaptive-robust)"),
         ("interpretation", "Interpretation choices"),
         ("lyapunov", "Lyapunov function (Theorem 1)"),
-        ("metrics", "Metrics"),
+        ("metric_tables", "Metrics"),
     ):
         assert heading(key) + title in text
     interpretation = section(text, heading("interpretation"), "\n## ")

@@ -233,7 +233,7 @@ def test_non_finite_recorded_signals_are_refused_naming_the_signal():
 def test_a_nan_sigma_e_is_never_a_success():
     from heli3dof.analysis.rows import batch_columns
     from heli3dof.sim.engine import Limits
-    from heli3dof.sim.metrics import METRIC_NAMES
+    from heli3dof.sim.metric_kernels import METRIC_NAMES
     from heli3dof.sim.result import BatchResult
 
     metrics = np.ones((2, len(METRIC_NAMES)))

@@ -17,7 +17,7 @@ sys.path[:0] = [str(ROOT / "src"), str(ROOT)]
 
 
 def scenario_reference() -> str:
-    from heli3dof.scenario.reference import markdown
+    from heli3dof.scenario.fields_doc import markdown
 
     return markdown().split("\n", 1)[1]  # the page has its own title
 

@@ -1,7 +1,7 @@
 """One metric row per run: what every table, CSV and summary of heli3dof reports about it.
 
 ``result_row`` is the row of a ``SimResult`` (success, message, time control was lost, every
-metric of ``analysis.metrics.run_metrics`` and σ_e of roll and yaw alone); ``batch_columns``
+metric of ``analysis.run_metrics.run_metrics`` and σ_e of roll and yaw alone); ``batch_columns``
 the same quantities as columns over the runs of a ``BatchResult`` (the in-loop metrics).
 """
 
@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..sim.metrics import METRIC_NAMES
+from ..sim.metric_kernels import METRIC_NAMES
 
 AXES = ("eps", "psi", "theta")
 

@@ -8,7 +8,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from functools import partial
 
-from ..analysis.measures import FINAL_WINDOW, IC_SATURATION_WINDOW, PRECISION_SKIP, TOL
+from ..analysis.report_numbers import FINAL_WINDOW, IC_SATURATION_WINDOW, PRECISION_SKIP, TOL
 from ..studies.robust import EXCITATION_TOL, ROBUST, SIGMA_PRESETS
 from .judges import (
     CHATTER_CAVEAT,

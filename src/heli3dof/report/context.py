@@ -7,7 +7,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
-from ..analysis.measures import comparison_rows
+from ..analysis.report_numbers import comparison_rows
 from ..studies.paper import COMPARISON_PRESET
 from ..studies.robust import ROBUST
 from .claims import COMPARISON, Claim, assess
@@ -38,7 +38,7 @@ class StudyData:
 @dataclass(frozen=True)
 class ReportContext:
     """``data``, the figure files drawn from it (key -> file name), the comparison's rows
-    by controller (``analysis.measures.comparison_rows``; empty: not run) and the verdict
+    by controller (``analysis.report_numbers.comparison_rows``; empty: not run) and the verdict
     of every claim whose experiment was run, in the order of the claims table."""
 
     data: StudyData

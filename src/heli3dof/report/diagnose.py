@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..analysis.measures import FINAL_WINDOW, final_window, sign_changes
+from ..analysis.report_numbers import FINAL_WINDOW, final_window, sign_changes
 from ..model.params import REGRESSOR_NAMES
 from ..sim.result import SimResult
 from .tables import AXES, ESTIMATE_LABELS, GREEK, fmt, pct

@@ -4,9 +4,9 @@ which the report prints; nothing is tuned or re-run to make a claim hold.
 A judge reads its numbers with ``m[key]``: a number that is not measured is an error, not
 a silent "does not hold". Three families:
 
-- per experiment, on ``analysis.measures.measure`` of one run;
+- per experiment, on ``analysis.report_numbers.measure`` of one run;
 - on the controller comparison, ``rows``: controller name -> its row of
-  ``analysis.measures.comparison_rows`` (the columns of ``studies.compare.COLUMNS`` plus
+  ``analysis.report_numbers.comparison_rows`` (the columns of ``studies.compare.COLUMNS`` plus
   the final errors and ``pitch_command``);
 - on the robust study, ``studies.robust.robust_numbers`` (targets T1–T5, ours).
 """
@@ -16,7 +16,7 @@ from __future__ import annotations
 import math
 from typing import NamedTuple
 
-from ..analysis.measures import FINAL_WINDOW, IC_SATURATION_WINDOW, PRECISION_SKIP, TOL
+from ..analysis.report_numbers import FINAL_WINDOW, IC_SATURATION_WINDOW, PRECISION_SKIP, TOL
 from ..studies.robust import EXCITATION, ROBUST_CONTROLLER, SIGMA_PRESETS
 from .tables import AXES, ESTIMATE_LABELS, GREEK, fmt, pct
 

@@ -10,7 +10,7 @@ SECTIONS = (
     "robust",
     "interpretation",
     "lyapunov",
-    "metrics",
+    "metric_tables",
     "figures",
     "files",
     "realistic",

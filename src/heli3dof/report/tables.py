@@ -8,7 +8,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ..analysis.measures import FINAL_WINDOW, TOL
+from ..analysis.report_numbers import FINAL_WINDOW, TOL
 from ..analysis.rows import partial_note
 from ..model.disturbances import ANGLE_AXES as AXES
 

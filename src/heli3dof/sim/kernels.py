@@ -35,7 +35,7 @@ from ..model.extensions import VECTOR as EXTENSIONS
 from ..model.extensions import apply_stops, command_rotors, rk4_step_extended, rotor_forces
 from ..model.plant import rk4_step
 from ..model.sensors import sense, sensor_buffers
-from .metrics import N_METRICS, tracking_metrics
+from .metric_kernels import N_METRICS, tracking_metrics
 from .status import (
     COMPLETED,
     NON_FINITE_CONTROL,

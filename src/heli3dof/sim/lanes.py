@@ -29,7 +29,7 @@ from ..jit import njit, prange, specialised
 from ..layout import Layout
 from ..model import extensions, params, plant, sensors
 from . import kernels
-from .metrics import accumulate, finish
+from .metric_kernels import accumulate, finish
 from .status import COMPLETED, NON_FINITE_CONTROL
 
 #: Runs per block (lanes of the vectorised loops): 16 ran ≈ 1.4× faster than 8 and as fast

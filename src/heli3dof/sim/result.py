@@ -51,7 +51,7 @@ UNITS: dict[str, str] = {
     "y_eps": "rad", "y_psi": "rad", "y_theta": "rad",
     "y_deps": "rad/s", "y_dpsi": "rad/s", "y_dtheta": "rad/s",
     "rotor_front": "N", "rotor_back": "N", "actuator_saturated": "-",
-    # Lyapunov functions of Theorem 1 (analysis.measures)
+    # Lyapunov functions of Theorem 1 (analysis.report_numbers)
     "V": "-", "V_weighted": "-",
 }  # fmt: skip
 
@@ -219,15 +219,15 @@ class SimResult:
         )
 
     def metrics(self, events=(), tol: float = 0.02) -> dict[str, float]:
-        """The metrics of ``analysis.metrics.run_metrics`` (σ_e, σ_c of Eq. 15 and more)."""
-        from ..analysis.metrics import run_metrics
+        """The metrics of ``analysis.run_metrics.run_metrics`` (σ_e, σ_c of Eq. 15 and more)."""
+        from ..analysis.run_metrics import run_metrics
 
         return run_metrics(self, events, tol)
 
     def lyapunov(self) -> dict[str, np.ndarray]:
         """Theorem 1's Lyapunov functions along the run (empty if the controller has none);
-        see ``analysis.measures.lyapunov``."""
-        from ..analysis.measures import lyapunov
+        see ``analysis.report_numbers.lyapunov``."""
+        from ..analysis.report_numbers import lyapunov
 
         return lyapunov(self)
 
@@ -348,10 +348,10 @@ class BatchResult:
     def to_pandas(self):
         """One row per run (index ``run``): success, status (its ``Status`` name), message,
         samples recorded, t_fail [s] (NaN if kept), σ_e, σ_c and every in-loop metric
-        (``sim.metrics.METRIC_NAMES``); ``df.attrs["units"]`` gives each column's unit."""
+        (``sim.metric_kernels.METRIC_NAMES``); ``df.attrs["units"]`` gives each column's unit."""
         import pandas as pd
 
-        from .metrics import METRIC_NAMES
+        from .metric_kernels import METRIC_NAMES
 
         m = np.asarray(self.metrics, float).reshape(len(self.status), -1)
         col = {name: m[:, i] for i, name in enumerate(METRIC_NAMES)}

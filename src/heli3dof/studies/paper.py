@@ -6,7 +6,7 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass
 
-from ..analysis.measures import measure
+from ..analysis.report_numbers import measure
 from ..sim.result import SimResult
 
 #: The preset of the controller comparison (Fig. 9, Table 2).

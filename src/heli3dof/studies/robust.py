@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..analysis.events import convergence_time, jump_recoveries, relative_errors
-from ..analysis.measures import TOL, max_or_nan, measure
+from ..analysis.report_numbers import TOL, max_or_nan, measure
 from ..model.disturbances import ANGLE_AXES
 from ..model.params import REGRESSOR_NAMES
 from ..sim.result import SimResult

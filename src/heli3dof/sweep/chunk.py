@@ -16,7 +16,7 @@ import numpy as np
 from ..analysis.rows import batch_columns
 from ..controllers.base import has_kernel
 from ..sim.engine import simulate_batch
-from ..sim.metrics import METRIC_NAMES
+from ..sim.metric_kernels import METRIC_NAMES
 from .sampling import build_controllers, build_scenarios, draws, values
 from .spec import SweepSpec
 

@@ -16,7 +16,7 @@ from pathlib import Path
 from .. import __version__
 from ..errors import ConfigError, Heli3dofError
 from ..io import atomic_write
-from ..sim.metrics import METRIC_NAMES
+from ..sim.metric_kernels import METRIC_NAMES
 from .chunk import columns
 from .spec import MAX_RUNS, SweepSpec
 

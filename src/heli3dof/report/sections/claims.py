@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import dataclasses
 
-from ...analysis.measures import FINAL_WINDOW, IC_SATURATION_WINDOW, PRECISION_SKIP, TOL
+from ...analysis.report_numbers import FINAL_WINDOW, IC_SATURATION_WINDOW, PRECISION_SKIP, TOL
 from ...studies.robust import EXCITATION_TOL, ROBUST, ROBUST_CONTROLLER
 from ..claims import COMPARISON, COMPARISON_SOURCE
 from ..context import ReportContext

@@ -4,7 +4,7 @@ ratios, the verdicts and what explains them."""
 
 from __future__ import annotations
 
-from ...analysis.measures import FINAL_WINDOW
+from ...analysis.report_numbers import FINAL_WINDOW
 from ...model.params import PLANT_PRESETS
 from ...scenario import PRESETS
 from ...studies.paper import COMPARISON_PRESET

@@ -8,7 +8,7 @@ import dataclasses
 import math
 from typing import TYPE_CHECKING
 
-from ...analysis.measures import FINAL_WINDOW, TOL
+from ...analysis.report_numbers import FINAL_WINDOW, TOL
 from ...controllers import make_controller
 from ...controllers.autopilot import SATURATIONS, THETA_DERIVATIVES
 from ...studies.paper import COMPARISON_PRESET

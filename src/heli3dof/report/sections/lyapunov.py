@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import math
 
-from ...analysis.measures import LYAPUNOV_REL, THETA_MATCH
+from ...analysis.report_numbers import LYAPUNOV_REL, THETA_MATCH
 from ..context import ReportContext
 from ..judges import ESTIMATE_CAVEAT
 from ..tables import fmt, markdown_table, pct

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import math
 
-from ...analysis.measures import THETA_MATCH, max_or_nan
+from ...analysis.report_numbers import THETA_MATCH, max_or_nan
 from ...controllers import make_controller
 from ...studies.montecarlo import MC_CONTROLLERS, MC_PRESET, MC_RUNS, MC_SEED
 from ...studies.robust import (

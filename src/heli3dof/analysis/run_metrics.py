@@ -1,4 +1,4 @@
-"""The named metrics of one run: σ_e and σ_c of Eq. 15 with their parts (``sim.metrics``),
+"""The named metrics of one run: σ_e and σ_c of Eq. 15 with their parts (``sim.metric_kernels``),
 control variation, settling times and the final errors of the parameter estimates."""
 
 from __future__ import annotations
@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..model.params import REGRESSOR_NAMES
-from ..sim.metrics import METRIC_NAMES, N_METRICS, tracking_metrics
+from ..sim.metric_kernels import METRIC_NAMES, N_METRICS, tracking_metrics
 from .events import settling_time
 
 

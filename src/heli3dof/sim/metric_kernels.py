@@ -4,7 +4,7 @@
     σ_c = ∫ (v1² + v2² + u2²) dt                     (exact for the zero-order-held inputs)
 
 ``tracking_metrics`` is compiled: the batch engine computes it per run inside its loop, and
-``analysis.metrics`` calls it on a ``SimResult``, so both give the same numbers. The lane
+``analysis.run_metrics`` calls it on a ``SimResult``, so both give the same numbers. The lane
 batch (``sim.lanes``), which keeps no series, makes the same additions in the same order
 sample by sample (``accumulate``, ``finish``).
 """
