@@ -188,7 +188,7 @@ def test_adaptation_step_by_hand_and_projection():
     big = controller(gamma=(1e6, 1e6, 1e6, 1e6))
     _, state, _ = step(big, y, r)
     p = AdaptiveLabController.estimates(state)
-    assert np.all(p >= g["p_lo"] - 1e-12) and np.all(p <= g["p_hi"] + 1e-12)
+    assert np.all(p >= g["p_min"] - 1e-12) and np.all(p <= g["p_max"] + 1e-12)
 
 
 def test_pitch_prediction_uses_the_estimated_rotor_force():
@@ -325,7 +325,7 @@ def test_estimates_stay_in_the_projection_box(lab_runs):
         g = make_controller(name).absolute_gains()
         for i, key in enumerate(("P_eps_J", "P_eps_G", "P_psi", "P_theta")):
             s = result.signals[key]
-            assert s.min() >= g["p_lo"][i] - 1e-12 and s.max() <= g["p_hi"][i] + 1e-12
+            assert s.min() >= g["p_min"][i] - 1e-12 and s.max() <= g["p_max"][i] + 1e-12
 
 
 def test_estimator_rates_beat_the_sensor_stage_on_the_realistic_run(lab_runs):

@@ -32,8 +32,8 @@ What is added for the lab plant (rotor lag, motor limits, encoders, delay, frict
    clipped, yaw also while θ* is held, pitch while u2 is clipped; projection onto
    p_box · P₀ (the only integrators are P̂, bounded by the box, and d, bounded by d_max).
 6. From the robust variant: yaw feedforward jerk limit (ψ̈_r rate-limited, adaptation keeps
-   the raw Υ_ψ), pitch limit; the thrust floor is available (``min_thrust``, a fraction of
-   the prior hover thrust) but off: it lifts top-heavy plants (hover thrust < floor) onto
+   the raw Υ_ψ), pitch limit; the thrust floor is available (``min_v1_fraction``, a fraction
+   of the prior hover thrust) but off: it lifts top-heavy plants (hover thrust < floor) onto
    the upper stop; without it S = sgn v1 handles negative thrust as Eq. 5 says.
 
 Gains are normalised by the prior P₀ (Eq. 10 of the nominal model): K_• = K̄_• P₀_•
@@ -86,8 +86,9 @@ SIGNALS = (
 #: lag-aware pitch loop, the thrust allocation, then the estimator's block.
 PARAMS = Layout(
     "adaptive-lab",
-    AUTOPILOT, ("eta", 3), ("K", 3), ("gamma", 4), ("p_lo", 4),
-    ("p_hi", 4), ("v1_min", 1), ("ff_decay", 1), ("ff_rate", 1), ("pause", 1),
+    AUTOPILOT, ("eta", 3), ("K", 3), ("gamma", 4), ("p_min", 4),
+    ("p_max", 4), ("min_v1", 1), ("feedforward_decay", 1), ("feedforward_rate_limit", 1),
+    ("pause", 1),
     ("deadzone", 3), ("horizon", 1), ("lead", 1), ("lead_decay", 1), ("pitch_gain", 1),
     ("motor", 2), ("reserve", 1), ("use_estimate", 1), ("theta_rate", 1),
     ("pitch_rate_bound", 1), ("tilt_reserve", 1), ("min_tilt", 1), ("pitch_priority", 1),
@@ -97,14 +98,15 @@ PARAMS = Layout(
 #: derivative and previous u2 demand, then the estimator's state.
 STATE = Layout(
     "adaptive-lab state",
-    MEMORY, ("p_hat", 4), ("ff", 1), ("lead_rate", 1), ("u2_prev", 1),
+    MEMORY, ("p_hat", 4), ("feedforward", 1), ("lead_rate", 1), ("u2_prev", 1),
     ("theta_prev", 1), ("u2_need", 1),
     EST_STATE,
 )  # fmt: skip
 
 _ETA, _K, _GAMMA = PARAMS.at("eta"), PARAMS.at("K"), PARAMS.at("gamma")
-_PLO, _PHI, _VMIN = PARAMS.at("p_lo"), PARAMS.at("p_hi"), PARAMS.at("v1_min")
-_FFA, _FFR, _PAUSE = PARAMS.at("ff_decay"), PARAMS.at("ff_rate"), PARAMS.at("pause")
+_PLO, _PHI, _VMIN = PARAMS.at("p_min"), PARAMS.at("p_max"), PARAMS.at("min_v1")
+_FFA, _FFR = PARAMS.at("feedforward_decay"), PARAMS.at("feedforward_rate_limit")
+_PAUSE = PARAMS.at("pause")
 _DZ, _HOR, _LEAD = PARAMS.at("deadzone"), PARAMS.at("horizon"), PARAMS.at("lead")
 _LEADA, _PGAIN, _MOTOR = PARAMS.at("lead_decay"), PARAMS.at("pitch_gain"), PARAMS.at("motor")
 _RES, _USE, _EST = PARAMS.at("reserve"), PARAMS.at("use_estimate"), PARAMS.at("est_gain")
@@ -113,7 +115,7 @@ _NEED, _NEEDA = STATE.at("u2_need"), PARAMS.at("priority_decay")
 _PRB, _TILT = PARAMS.at("pitch_rate_bound"), PARAMS.at("tilt_reserve")
 _MIN_TILT, _PPRI = PARAMS.at("min_tilt"), PARAMS.at("pitch_priority")
 _EST_END = _EST + EST_PARAMS.size
-_PHAT, _FF, _LRATE = STATE.at("p_hat"), STATE.at("ff"), STATE.at("lead_rate")
+_PHAT, _FF, _LRATE = STATE.at("p_hat"), STATE.at("feedforward"), STATE.at("lead_rate")
 _U2P, _ES = STATE.at("u2_prev"), STATE.at("est_z")
 _ES_END = _ES + EST_STATE.size
 _COUNT = EST_STATE.at("est_count")
@@ -256,7 +258,7 @@ def adaptive_lab_step(params, state, y, r, signals):
         signals[25 + i] = disturbance(es, i)
     # Adaptation (12), forward Euler, paused while the motors' allocation clips (and, for
     # P̂_ψ, while the pitch limit holds θ*); a dead zone on |s| keeps noise from drifting P̂;
-    # projection onto the box [p_lo, p_hi].
+    # projection onto the box [p_min, p_max].
     # Per axis: roll and yaw pause while u1 is clipped (v1, v2 not realised), yaw also while
     # θ* is held (the yaw demand gave way), pitch while u2 is clipped.
     adapting = 0.0
@@ -288,7 +290,12 @@ TRACKING_TUNING = {"accel_psd": (1e-3, 1e-3, 1e-3), "filter_bandwidth": 80.0}
 
 @dataclass(frozen=True)
 class AdaptiveLabController(AutopilotController):
-    """The paper's controller (Eqs. 5–12) for a lab helicopter; docstring: see module."""
+    """The paper's controller (Eqs. 5–12) for a lab helicopter; docstring: see module.
+
+    The options it shares with ``AdaptiveController`` by meaning: min_v1_fraction, the thrust
+    floor v1 ≥ min_v1_fraction · the prior's hover thrust [-] (−inf: off); p_box, the
+    projection box [p_min, p_max] = p_box · P₀ [-]; feedforward_rate_limit R_f, the jerk
+    limit on the ψ̈_r of the yaw feedforward [rad/s³] (inf: off)."""
 
     model: str = "paper"
     prior: str | None = None
@@ -307,7 +314,7 @@ class AdaptiveLabController(AutopilotController):
     gamma: tuple[float, float, float, float] = (0.5, 0.5, 0.2, 0.2)
     p_hat0: tuple[float, float, float, float] = (1.0, 1.0, 1.0, 1.0)
     p_box: tuple[float, float] = (0.4, 2.5)
-    min_thrust: float = -math.inf
+    min_v1_fraction: float = -math.inf
     pause_when_saturated: bool = True
     deadzone: tuple[float, float, float] = (0.0, 0.0, 0.0)
     feedforward_bandwidth: float = math.inf
@@ -353,7 +360,7 @@ class AdaptiveLabController(AutopilotController):
             raise ConfigError(f"adaptive-lab p_box must hold 1 (the prior), got {(lo, hi)}")
         put(self, "p_box", (lo, hi))
         for key, kw in (
-            ("rotor_lag_prior", {"nonneg": True}), ("min_thrust", {"allow_inf": True}),
+            ("rotor_lag_prior", {"nonneg": True}), ("min_v1_fraction", {"allow_inf": True}),
             ("feedforward_bandwidth", {"positive": True, "allow_inf": True}),
             ("feedforward_rate_limit", {"positive": True, "allow_inf": True}),
             ("pitch_horizon", {"nonneg": True}), ("pitch_lead", {"nonneg": True}),
@@ -404,12 +411,12 @@ class AdaptiveLabController(AutopilotController):
     def absolute_gains(self) -> dict[str, np.ndarray]:
         """K and Γ of Eqs. 11–12 from the normalised gains and the prior P₀ (Eq. 10):
         K_• = K̄_• P₀_• (so that K̄ is the rate [1/s] at which s decays for P̂ = P),
-        Γ_i = γ̄_i P₀_i² and the projection box p_box · P₀."""
+        Γ_i = γ̄_i P₀_i² and the projection box p_box · P₀ (``p_min``, ``p_max``)."""
         p0 = self.nominal.regressor_params()
         k = np.array(self.K) * p0[[0, 2, 3]]
         gamma = np.array(self.gamma) * p0**2
         a, b = p0 * self.p_box[0], p0 * self.p_box[1]
-        return {"K": k, "gamma": gamma, "p_lo": np.minimum(a, b), "p_hi": np.maximum(a, b),
+        return {"K": k, "gamma": gamma, "p_min": np.minimum(a, b), "p_max": np.maximum(a, b),
                 "p_hat0": np.array(self.p_hat0) * p0}  # fmt: skip
 
     def kernel(self, dt: float) -> tuple[int, np.ndarray, np.ndarray]:
@@ -424,9 +431,11 @@ class AdaptiveLabController(AutopilotController):
         )  # fmt: skip
         params = PARAMS.pack(
             **self.autopilot_fields(dt), eta=self.eta, K=g["K"], gamma=g["gamma"],
-            p_lo=g["p_lo"], p_hi=g["p_hi"], v1_min=self.min_thrust * prior.hover_thrust,
-            ff_decay=math.exp(-self.feedforward_bandwidth * dt),
-            ff_rate=self.feedforward_rate_limit, pause=float(self.pause_when_saturated),
+            p_min=g["p_min"], p_max=g["p_max"],
+            min_v1=self.min_v1_fraction * prior.hover_thrust,
+            feedforward_decay=math.exp(-self.feedforward_bandwidth * dt),
+            feedforward_rate_limit=self.feedforward_rate_limit,
+            pause=float(self.pause_when_saturated),
             deadzone=self.deadzone, horizon=self.pitch_horizon, lead=self.pitch_lead,
             lead_decay=math.exp(-self.lead_bandwidth * dt), pitch_gain=prior.L_h / prior.J_theta,
             motor=(lo, hi), reserve=self.thrust_reserve * (hi - lo),

@@ -93,6 +93,34 @@ DESCRIPTIONS = {
     "Zheng 2015; plain Python)",
 }
 
+#: Options renamed so that each has one name everywhere: old name → new name. An old name
+#: is refused, naming the new one, where the controller has the new one (``renamed``).
+RENAMED = {
+    "min_thrust": "min_v1_fraction",  # adaptive-lab's thrust floor, a fraction of hover [-]
+    "v1_min": "min_v1",  # the thrust floor [N]
+    "ff_rate": "feedforward_rate_limit",  # the yaw feedforward's jerk limit [rad/s³]
+    "p_lo": "p_min",  # the projection box of P̂
+    "p_hi": "p_max",
+}
+
+
+def renamed(controller, key: str) -> str | None:
+    """The new name of option ``key`` if it is an old one (``RENAMED``) and ``controller``
+    (a dataclass or its class) has the new one, else None."""
+    new = RENAMED.get(key)
+    if new is None or not dataclasses.is_dataclass(controller):
+        return None
+    return new if any(f.name == new for f in dataclasses.fields(controller)) else None
+
+
+def refuse_renamed(controller, keys, where: str) -> None:
+    """ConfigError for the first of ``keys`` that is an old option name of ``controller``."""
+    for key in keys:
+        new = renamed(controller, key)
+        if new is not None:
+            raise ConfigError(f"{where}: option {key!r} was renamed to {new!r}")
+
+
 _USER = re.compile(r"[A-Za-z_][\w.]*:[A-Za-z_][\w.]*")
 
 
@@ -211,6 +239,7 @@ def make_controller(name: str, /, base=None, *, search=(), **gains):
     cls, defaults = CONTROLLERS[name]
     valid = sorted(f.name for f in dataclasses.fields(cls) if f.init and f.name != "name")
     unknown = sorted(set(gains) - set(valid))
+    refuse_renamed(cls, unknown, f"controller {name!r}")
     if unknown:
         raise ConfigError(f"unknown gain(s) {unknown} for controller {name!r}; valid: {valid}")
     start = base if isinstance(base, cls) and base.name == name else cls(**defaults)

@@ -177,7 +177,7 @@ CONTROLLER_DOCS: dict[str, tuple[str, str]] = {
     "dist_max": ("bound on the estimated disturbance accelerations", "rad/s²"),
     "use_estimate": ("the laws run on the state estimate x̂", "-"),
     "p_box": ("projection box as fractions of the prior P₀", "-"),
-    "min_thrust": ("thrust floor as a fraction of the prior hover thrust", "-"),
+    "min_v1_fraction": ("floor on v1 as a fraction of the prior hover thrust (-inf: off)", "-"),
     "deadzone": ("adaptation dead zone per axis", "rad/s"),
     "pitch_horizon": ("prediction horizon h of the pitch loop", "s"),
     "pitch_lead": ("lead on u2 (0: off)", "s"),

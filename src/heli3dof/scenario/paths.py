@@ -13,6 +13,7 @@ import dataclasses
 import re
 import typing
 
+from ..controllers.registry import refuse_renamed
 from ..errors import ConfigError
 from ..model.disturbances import STATE_AXES
 from .scenario import Scenario
@@ -83,6 +84,7 @@ def value_at(obj, steps: tuple, path: str, where: tuple = ()):
                 raise ConfigError(f"variable {path!r}: plant.mass_factor is a number")
             return 1.0
     if step not in valid:
+        refuse_renamed(obj, [step], f"variable {path!r}")
         raise ConfigError(f"variable {path!r}: unknown field {step!r} of {here}; valid: {valid}")
     return value_at(getattr(obj, step), rest, path, (*where, step))
 
@@ -177,6 +179,7 @@ def _leaf(obj, steps: tuple, path: str, where: tuple = ()):
         if step == MASS_FACTOR:
             return 1.0
     if step not in valid:
+        refuse_renamed(obj, [step], f"--set {path!r}")
         raise ConfigError(f"--set {path!r}: unknown field {step!r} of {here}; valid: {valid}")
     return _leaf(getattr(obj, step), rest, path, (*where, step))
 

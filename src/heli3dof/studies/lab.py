@@ -38,7 +38,7 @@ ABLATIONS = {
     "no minimum tilt (θ_min = 0)": {"min_tilt": 0.0},
     "no adaptation pause": {"pause_when_saturated": False},
     "no yaw-feedforward jerk limit": {"feedforward_rate_limit": math.inf},
-    "thrust floor at 10 % of hover": {"min_thrust": 0.1},
+    "thrust floor at 10 % of hover": {"min_v1_fraction": 0.1},
     "no projection (box 1e-3 … 1e3 × prior)": {"p_box": (1e-3, 1e3)},
     "no adaptation (Γ = 0)": {"gamma": (0.0, 0.0, 0.0, 0.0)},
     "P̂(0) = 0 as in the paper": {"p_hat0": (0.0, 0.0, 0.0, 0.0)},
