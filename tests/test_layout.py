@@ -108,3 +108,37 @@ def test_controller_layouts_name_the_gains_where_the_kernel_reads_them():
     assert fields["dt"] == 0.01 and fields["limit"] == 20.0
     state = adaptive.STATE.unpack(c.kernel(0.01)[2])
     assert list(state["p_hat"]) == list(c.p_hat0)
+
+
+def test_row_names_name_every_row_and_refuse_a_miscount():
+    rows = Layout("rows", ("v1", 1), ("s", 3), ("sat", 1))
+    assert rows.row_names(s=("s_a", "s_b", "s_c")) == ("v1", "s_a", "s_b", "s_c", "sat")
+    with pytest.raises(ValueError, match="s has 3 rows"):
+        rows.row_names(s=("s_a", "s_b"))
+    with pytest.raises(ValueError, match="s has 3 rows"):
+        rows.row_names()  # a field of several rows needs its names
+    with pytest.raises(ValueError, match=r"no field\(s\) \['x'\]"):
+        rows.row_names(s=("a", "b", "c"), x=("y",))
+    with pytest.raises(ValueError, match="repeats a row name"):
+        rows.row_names(s=("v1", "b", "c"))
+
+
+#: The kernels whose signal rows are a Layout (adaptive's law returns them as a tuple).
+SIGNAL_LAYOUTS = {pid.PIDController: pid, smc.SMCController: smc, lqr.LQRController: lqr,
+                  adaptive_lab.AdaptiveLabController: adaptive_lab}  # fmt: skip
+
+
+@pytest.mark.parametrize("name", COMPILED)
+def test_every_signal_row_is_written_under_its_layouts_name(name):
+    c = make_controller(name)
+    module = SIGNAL_LAYOUTS.get(type(c))
+    if module is not None:
+        assert c.signal_names == module.SIGNALS
+        assert module.SIGNAL_ROWS.size == len(module.SIGNALS)
+    kind, cp, cs = c.kernel(0.01)
+    sig = np.full(len(c.signal_names), np.nan)
+    y, r = np.array([0.01, 0.02, 0.0, 0.0, 0.0, 0.0]), np.zeros(6)
+    controller_step(check_kind(kind), cp, cs, y, r, sig)
+    assert np.all(np.isfinite(sig)), dict(zip(c.signal_names, sig, strict=True))
+    named = dict(zip(c.signal_names, sig, strict=True))
+    assert named["saturated"] in (0.0, 1.0)

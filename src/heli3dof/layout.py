@@ -63,6 +63,23 @@ class Layout:
     def names(self) -> list[str]:
         return [name for name, _ in self.fields]
 
+    def row_names(self, **groups: tuple[str, ...]) -> tuple[str, ...]:
+        """The name of every row in order: a one-row field's own name, and ``groups[field]``
+        (one name per row) for a field of several rows (a controller's ``SIGNALS`` from its
+        signal rows' layout, so a row's name and its offset cannot disagree)."""
+        unknown = sorted(set(groups) - set(self.names))
+        if unknown:
+            raise ValueError(f"layout {self.name!r} has no field(s) {unknown}")
+        out: list[str] = []
+        for name, n in self.fields:
+            rows = tuple(groups.get(name, (name,) if n == 1 else ()))
+            if len(rows) != n:
+                raise ValueError(f"layout {self.name!r}: {name} has {n} rows, named {rows}")
+            out += rows
+        if len(set(out)) != len(out):
+            raise ValueError(f"layout {self.name!r} repeats a row name: {out}")
+        return tuple(out)
+
     def pack(self, **values) -> np.ndarray:
         """The vector holding ``values`` (every field, a number for size-1 fields)."""
         missing = [n for n in self.names if n not in values]

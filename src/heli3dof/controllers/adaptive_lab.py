@@ -66,20 +66,34 @@ from ..layout import Layout
 from ..model.params import PLANT_PRESETS
 from ..validate import choice, integer, number, number_tuple
 from .adaptive import roll_yaw_model, yaw_feedforward
-from .autopilot import AUTOPILOT, DT, MEMORY, clip, pitch_command, thrust_and_pitch
+from .autopilot import AUTOPILOT, DT, MEMORY, SATURATIONS, clip, pitch_command, thrust_and_pitch
 from .base import AutopilotController
 from .estimator import EST_PARAMS, EST_STATE, commit, disturbance, estimate, estimator_params
 from .estimator import rotor_forces as estimated_rotor_forces
 from .kinds import Kind
 
-SIGNALS = (
-    "v1", "v2", "theta_star", "saturated",
-    "theta_cmd", "dtheta_cmd", "ddtheta_cmd", "s_eps", "s_psi", "s_theta",
-    "P_eps_J", "P_eps_G", "P_psi", "P_theta",
-    "eps_hat", "psi_hat", "theta_hat", "deps_hat", "dpsi_hat", "dtheta_hat",
-    "rotor_front_hat", "rotor_back_hat", "u1_demand", "u2_demand", "pitch_limited",
-    "d_eps", "d_psi", "d_theta", "adapting", "theta_star_eq6",
+#: Signal rows: the adaptive controller's (v1, v2, θ*, saturated, the pitch command, s, P̂),
+#: then the state estimate x̂, the rotor forces the estimator believes act, the demands
+#: (u1, u2) before the allocation, whether θ* was held, the disturbance estimates d, the axes
+#: adapting (bit i: P̂_i, a float) and the θ* of Eq. 6 before its shaping.
+SIGNAL_ROWS = Layout(
+    "adaptive-lab signals", ("v1", 1), ("v2", 1), ("theta_star", 1), ("saturated", 1),
+    ("command", 3), ("s", 3), ("p_hat", 4), ("x_hat", 6), ("rotor_hat", 2), ("u1_demand", 1),
+    ("u2_demand", 1), ("pitch_limited", 1), ("d", 3), ("adapting", 1), ("theta_star_eq6", 1),
 )  # fmt: skip
+SIGNALS = SIGNAL_ROWS.row_names(
+    command=("theta_cmd", "dtheta_cmd", "ddtheta_cmd"), s=("s_eps", "s_psi", "s_theta"),
+    p_hat=("P_eps_J", "P_eps_G", "P_psi", "P_theta"),
+    x_hat=("eps_hat", "psi_hat", "theta_hat", "deps_hat", "dpsi_hat", "dtheta_hat"),
+    rotor_hat=("rotor_front_hat", "rotor_back_hat"), d=("d_eps", "d_psi", "d_theta"),
+)  # fmt: skip
+_S_V1, _S_V2 = SIGNAL_ROWS.at("v1"), SIGNAL_ROWS.at("v2")
+_S_THETA_STAR, _S_SAT = SIGNAL_ROWS.at("theta_star"), SIGNAL_ROWS.at("saturated")
+_S_CMD, _S_S, _S_PHAT = SIGNAL_ROWS.at("command"), SIGNAL_ROWS.at("s"), SIGNAL_ROWS.at("p_hat")
+_S_XHAT, _S_ROTOR = SIGNAL_ROWS.at("x_hat"), SIGNAL_ROWS.at("rotor_hat")
+_S_U1, _S_U2 = SIGNAL_ROWS.at("u1_demand"), SIGNAL_ROWS.at("u2_demand")
+_S_LIMITED, _S_D = SIGNAL_ROWS.at("pitch_limited"), SIGNAL_ROWS.at("d")
+_S_ADAPTING, _S_EQ6 = SIGNAL_ROWS.at("adapting"), SIGNAL_ROWS.at("theta_star_eq6")
 
 #: Parameter vector: the autopilot block first (``pitch_command`` reads it by offset), then the
 #: laws' gains (absolute, from the normalised ones and the prior), the robust options, the
@@ -122,7 +136,7 @@ _COUNT = EST_STATE.at("est_count")
 _MEMORY = MEMORY.size
 _LIMIT, _SATURATION = AUTOPILOT.at("limit"), AUTOPILOT.at("saturation")
 _PITCH_LIMIT = AUTOPILOT.at("pitch_limit")
-_VIRTUAL = 0  # autopilot.SATURATIONS.index("virtual")
+_VIRTUAL = SATURATIONS.index("virtual")
 
 
 @njit(cache=True)
@@ -240,22 +254,19 @@ def adaptive_lab_step(params, state, y, r, signals):
     )
     sat = max(sat, max(c1, c2))
     commit(ep, es, xhat, front, back)
-    signals[0], signals[1], signals[2], signals[3] = v1, v2, theta_star, sat
-    signals[4], signals[5], signals[6] = th_c, dth_c, ddth_c
-    signals[7], signals[8], signals[9] = s_e, s_p, s_t
+    signals[_S_V1], signals[_S_V2], signals[_S_THETA_STAR], signals[_S_SAT] = (
+        v1, v2, theta_star, sat
+    )  # fmt: skip
+    signals[_S_CMD], signals[_S_CMD + 1], signals[_S_CMD + 2] = th_c, dth_c, ddth_c
+    signals[_S_S], signals[_S_S + 1], signals[_S_S + 2] = s_e, s_p, s_t
     for i in range(4):
-        signals[10 + i] = state[_PHAT + i]
+        signals[_S_PHAT + i] = state[_PHAT + i]
     for i in range(6):
-        signals[14 + i] = xhat[i]
-    signals[20], signals[21], signals[22], signals[23], signals[24] = (
-        f_front,
-        f_back,
-        u1_d,
-        u2_cmd,
-        pitch_limited,
-    )
+        signals[_S_XHAT + i] = xhat[i]
+    signals[_S_ROTOR], signals[_S_ROTOR + 1] = f_front, f_back
+    signals[_S_U1], signals[_S_U2], signals[_S_LIMITED] = u1_d, u2_cmd, pitch_limited
     for i in range(3):
-        signals[25 + i] = disturbance(es, i)
+        signals[_S_D + i] = disturbance(es, i)
     # Adaptation (12), forward Euler, paused while the motors' allocation clips (and, for
     # P̂_ψ, while the pitch limit holds θ*); a dead zone on |s| keeps noise from drifting P̂;
     # projection onto the box [p_min, p_max].
@@ -272,7 +283,7 @@ def adaptive_lab_step(params, state, y, r, signals):
         adapting += 2.0**i
         p = state[_PHAT + i] - dt * params[_GAMMA + i] * grad[i]
         state[_PHAT + i] = min(max(p, params[_PLO + i]), params[_PHI + i])
-    signals[28], signals[29] = adapting, theta_eq6
+    signals[_S_ADAPTING], signals[_S_EQ6] = adapting, theta_eq6
     return u1, u2
 
 

@@ -32,7 +32,15 @@ from .base import KernelController
 from .estimator import EST_PARAMS, EST_STATE, MAX_DELAY, commit, estimate, estimator_params
 from .kinds import Kind
 
-SIGNALS = ("v1", "v2", "theta_star", "saturated", "int_eps", "int_psi")
+#: Signal rows: the virtual inputs (v1, v2) the thrust realises, θ (its θ*), saturated, the
+#: error integrals of elevation and travel.
+SIGNAL_ROWS = Layout(
+    "lqr signals", ("v1", 1), ("v2", 1), ("theta_star", 1), ("saturated", 1), ("integral", 2)
+)
+SIGNALS = SIGNAL_ROWS.row_names(integral=("int_eps", "int_psi"))
+_S_V1, _S_V2, _S_THETA_STAR, _S_SAT, _S_INT = (
+    SIGNAL_ROWS.at(f) for f in ("v1", "v2", "theta_star", "saturated", "integral")
+)
 SATURATIONS = ("inputs", "none")
 RATES = ("sensor", "kalman")
 _CLIPPED = SATURATIONS.index("inputs")
@@ -100,10 +108,10 @@ def lqr_step(params, state, y, r, signals):
         u1, f1 = clip(u1, params[_LIMIT])
         u2, f2 = clip(u2, params[_LIMIT])
         sat = max(f1, f2)
-    signals[0] = math.cos(measured[2]) * u1
-    signals[1] = math.cos(measured[0]) * math.sin(measured[2]) * u1
-    signals[2], signals[3] = measured[2], sat
-    signals[4], signals[5] = state[_INT], state[_INT + 1]
+    signals[_S_V1] = math.cos(measured[2]) * u1
+    signals[_S_V2] = math.cos(measured[0]) * math.sin(measured[2]) * u1
+    signals[_S_THETA_STAR], signals[_S_SAT] = measured[2], sat
+    signals[_S_INT], signals[_S_INT + 1] = state[_INT], state[_INT + 1]
     if sat == 0.0:
         state[_INT] += params[_DT] * z[0]
         state[_INT + 1] += params[_DT] * z[1]

@@ -28,7 +28,15 @@ from .autopilot import AUTOPILOT, DT, MEMORY, inputs_clipped, limit_u2, realise
 from .base import AutopilotController
 from .kinds import Kind
 
-SIGNALS = ("v1", "v2", "theta_star", "saturated", "theta_cmd", "int_eps", "int_psi", "int_theta")
+#: Signal rows: v1, v2, θ*, saturated, θ_c, the error integrals per axis.
+SIGNAL_ROWS = Layout(
+    "pid signals", ("v1", 1), ("v2", 1), ("theta_star", 1), ("saturated", 1), ("theta_cmd", 1),
+    ("integral", 3),
+)  # fmt: skip
+SIGNALS = SIGNAL_ROWS.row_names(integral=("int_eps", "int_psi", "int_theta"))
+_S_V1, _S_V2, _S_THETA_STAR, _S_SAT, _S_CMD, _S_INT = (
+    SIGNAL_ROWS.at(f) for f in ("v1", "v2", "theta_star", "saturated", "theta_cmd", "integral")
+)
 DERIVATIVES = ("measurement", "error")
 #: Parameter vector: the autopilot block, gains per axis (ε, ψ, θ), the derivative mode.
 PARAMS = Layout("pid parameters", AUTOPILOT, ("kp", 3), ("ki", 3), ("kd", 3), ("derivative", 1))
@@ -65,9 +73,10 @@ def pid_step(params, state, y, r, signals):
     e_t = y[2] - th_c
     raw_u2 = _pid(params, state, 2, e_t, y[5], dth_c)
     u2, sat = limit_u2(params, raw_u2, sat)
-    signals[0], signals[1], signals[2], signals[3], signals[4] = v1, v2, theta_star, sat, th_c
+    signals[_S_V1], signals[_S_V2], signals[_S_THETA_STAR] = v1, v2, theta_star
+    signals[_S_SAT], signals[_S_CMD] = sat, th_c
     for i in range(3):
-        signals[5 + i] = state[_INT + i]
+        signals[_S_INT + i] = state[_INT + i]
     # With saturation on (u1, u2) the roll and yaw outputs are clipped through u1.
     thrust_clipped = inputs_clipped(params, u1, sat)
     _integrate(state, 0, e_e, raw1, raw1 != v1 or thrust_clipped, dt)

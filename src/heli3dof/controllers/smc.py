@@ -27,8 +27,16 @@ from .autopilot import AUTOPILOT, DT, MEMORY, limit_u2, realise
 from .base import AutopilotController
 from .kinds import Kind
 
-SIGNALS = ("v1", "v2", "theta_star", "saturated", "theta_cmd", "s_eps", "s_psi", "s_theta",
-           "k_eps", "k_psi", "k_theta")  # fmt: skip
+#: Signal rows: v1, v2, θ*, saturated, θ_c, the sliding variables s and the adapted
+#: switching gains k̂ per axis.
+SIGNAL_ROWS = Layout(
+    "smc signals", ("v1", 1), ("v2", 1), ("theta_star", 1), ("saturated", 1), ("theta_cmd", 1),
+    ("s", 3), ("gain", 3),
+)  # fmt: skip
+SIGNALS = SIGNAL_ROWS.row_names(s=("s_eps", "s_psi", "s_theta"), gain=("k_eps", "k_psi", "k_theta"))
+_S_V1, _S_V2, _S_THETA_STAR, _S_SAT, _S_CMD, _S_S, _S_GAIN = (
+    SIGNAL_ROWS.at(f) for f in ("v1", "v2", "theta_star", "saturated", "theta_cmd", "s", "gain")
+)
 SWITCHINGS = ("sign", "boundary")
 #: Parameter vector: the autopilot block, then per axis (ε, ψ, θ) the gains and the switching
 #: mode (index into SWITCHINGS).
@@ -71,10 +79,11 @@ def smc_step(params, state, y, r, signals):
     v1, v2, u1, theta_star, th_c, dth_c, _, sat = realise(params, state[:_MEMORY], v1, v2, y[0])
     s_t = (y[5] - dth_c) + params[_LAM + 2] * (y[2] - th_c)
     u2, sat = limit_u2(params, _law(params, state, 2, s_t), sat)
-    signals[0], signals[1], signals[2], signals[3], signals[4] = v1, v2, theta_star, sat, th_c
-    signals[5], signals[6], signals[7] = s_e, s_p, s_t
+    signals[_S_V1], signals[_S_V2], signals[_S_THETA_STAR] = v1, v2, theta_star
+    signals[_S_SAT], signals[_S_CMD] = sat, th_c
+    signals[_S_S], signals[_S_S + 1], signals[_S_S + 2] = s_e, s_p, s_t
     for i in range(3):
-        signals[8 + i] = state[_GAIN + i]
+        signals[_S_GAIN + i] = state[_GAIN + i]
     _adapt(params, state, 0, s_e, dt)
     _adapt(params, state, 1, s_p, dt)
     _adapt(params, state, 2, s_t, dt)
