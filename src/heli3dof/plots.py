@@ -37,7 +37,8 @@ _PARAM_LABELS = {
 # --------------------------------------------------------------------------- helpers
 
 
-def _figure(width: float, height: float) -> Figure:
+def new_figure(width: float, height: float) -> Figure:
+    """An empty figure of ``width`` × ``height`` [in] on an Agg canvas, constrained layout."""
     fig = Figure(figsize=(width, height), layout="constrained")
     FigureCanvasAgg(fig)
     return fig
@@ -144,7 +145,7 @@ def response_figure(
     ``events`` [s] (e.g. disturbance times) are marked with dotted lines in panel (a). A run
     that lost control has its ``t_fail`` marked in every panel and its message in the title.
     """
-    fig = _figure(11.0, 9.0)
+    fig = new_figure(11.0, 9.0)
     grid = fig.add_gridspec(3, 2)
     ax_e = fig.add_subplot(grid[0, 0])
     ax_psi = fig.add_subplot(grid[0, 1], sharex=ax_e)
@@ -189,11 +190,11 @@ def estimates_figure(result: SimResult, *, title: str | None = None) -> Figure:
     ``info.true_params``) dashed."""
     true = dict(zip(REGRESSOR_NAMES, result.info.true_params, strict=True))
     if not any(key in result.signals for key in REGRESSOR_NAMES):
-        fig = _figure(8.0, 2.0)
+        fig = new_figure(8.0, 2.0)
         fig.text(0.5, 0.5, f"controller {result.info.controller_name!r} records no parameter "
                  f"estimates ({', '.join(REGRESSOR_NAMES)})", ha="center", va="center")  # fmt: skip
         return fig
-    fig = _figure(11.0, 7.0)
+    fig = new_figure(11.0, 7.0)
     grid = fig.add_gridspec(2, 2)
     panels = (
         ("a", r"$\hat P_\epsilon$", fig.add_subplot(grid[0, :]), ("P_eps_J", "P_eps_G")),
@@ -223,7 +224,7 @@ def estimates_figure(result: SimResult, *, title: str | None = None) -> Figure:
 
 def reference_figure(result: SimResult, *, title: str | None = None) -> Figure:
     """Fig. 3: the desired roll ε* and yaw ψ* of a run (its sampled reference)."""
-    fig = _figure(8.0, 3.6)
+    fig = new_figure(8.0, 3.6)
     ax = fig.add_subplot()
     ax.plot(
         result.t, result.ref[:, 0], color=AXIS_COLOURS["eps"], lw=1.4, label=r"roll $\epsilon^*$"
@@ -241,7 +242,7 @@ def reference_figure(result: SimResult, *, title: str | None = None) -> Figure:
 def mass_figure(doubled: SimResult, halved: SimResult, *, title: str | None = None) -> Figure:
     """Fig. 7: tracking errors for (a) doubled and (b) halved mass, and the control signals
     for (c) doubled and (d) halved mass."""
-    fig = _figure(11.0, 7.0)
+    fig = new_figure(11.0, 7.0)
     axes = fig.subplots(2, 2, sharex=True)
     for col, (result, name) in enumerate(((doubled, "doubled mass"), (halved, "half mass"))):
         ax_e, ax_u = axes[0, col], axes[1, col]
@@ -264,7 +265,7 @@ def lyapunov_figure(result: SimResult, *, title: str | None = None) -> Figure:
     (b) the two parts of V_weighted (sliding variables, parameter errors), (c) the size of the
     per-sample change of V_weighted, increases and decreases marked apart."""
     s = result.signals | result.lyapunov()
-    fig = _figure(11.0, 8.5)
+    fig = new_figure(11.0, 8.5)
     axes = fig.subplots(3, 1, sharex=True)
     ax_v, ax_parts, ax_dv = axes
     if "V" not in s or "V_weighted" not in s:
@@ -362,7 +363,7 @@ def comparison_figure(results: dict[str, SimResult], *, title: str | None = None
     zoom inset on the last second before it, on its own scale."""
     names = list(results)
     n = len(names)
-    fig = _figure(2.9 * n + 1.0, 6.2)
+    fig = new_figure(2.9 * n + 1.0, 6.2)
     axes = fig.subplots(2, n, sharex=True, sharey="row", squeeze=False)
     kept = [r for r in results.values() if r.success] or list(results.values())
     e_lim = _robust_limit([r.errors.ravel() for r in kept])

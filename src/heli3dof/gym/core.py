@@ -36,7 +36,7 @@ from ..sim import checks
 from ..sim.kernels import Timing
 from ..sim.status import COMPLETED, Status
 from ..sim.stepper import Tables, allocate
-from ..sweep.spec import _variable
+from ..sweep.spec import parse_variable
 from ..validate import choice, number
 from . import kernel
 from .kernel import ACTION_MODES, Agent, Envs, Out, Reward
@@ -132,7 +132,7 @@ def _variables(value, base: Scenario) -> tuple:
                           f"a TOML file, got {value!r}")  # fmt: skip
     out = []
     for path, table in value.items():
-        var = _variable(path, table, "vary")
+        var = parse_variable(path, table, "vary")
         for probe in var.probe_values(value_at(base, var.steps, path)):
             try:
                 apply_scenario(base, [(var.steps, probe)])

@@ -53,10 +53,10 @@ def ranking_rows(study: Study) -> list[dict]:
 def family_figure(study: Study, family: str):
     """Per controller (ranking order, best on top): σ_e(ε+ψ) of each unit (dots; lost units
     as crosses at the right edge), the median and its 95 % interval (bar)."""
-    from ..plots import _figure
+    from ..plots import new_figure
 
     ranking = study.rankings[family]
-    fig = _figure(7.0, 0.45 * len(ranking) + 1.4)
+    fig = new_figure(7.0, 0.45 * len(ranking) + 1.4)
     ax = fig.add_subplot()
     finite = [r["sigma_e_eps_psi"] for r in study.rows if r["family"] == family
               and r["success"] and math.isfinite(r["sigma_e_eps_psi"])

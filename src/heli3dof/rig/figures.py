@@ -4,25 +4,18 @@ its simulation."""
 from __future__ import annotations
 
 import numpy as np
-from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from ..plots import AXIS_COLOURS
+from ..plots import AXIS_COLOURS, new_figure
 from .realtime import COMPUTE, READ, WAKE, WRITE
 
 
-def _figure(width: float, height: float) -> Figure:
-    fig = Figure(figsize=(width, height), layout="constrained")
-    FigureCanvasAgg(fig)
-    return fig
-
-
-def timing_figure(record, title: str = "") -> Figure:
+def timingnew_figure(record, title: str = "") -> Figure:
     """(a) the period between wake-ups, (b) the compute time and the write's lateness after
     the deadline, as histograms [ms]; the period and its deadline-miss line marked."""
     a = record.array()
     period = record.period
-    fig = _figure(9.0, 3.4)
+    fig = new_figure(9.0, 3.4)
     ax1, ax2 = fig.subplots(1, 2)
     wakes = a[:, WAKE] + record.samples() * period  # on the clock (relative to t0)
     intervals = np.diff(wakes) * 1e3
@@ -43,10 +36,10 @@ def timing_figure(record, title: str = "") -> Figure:
     return fig
 
 
-def replay_figure(rig, sim, nrmse: dict, title: str = "") -> Figure:
+def replaynew_figure(rig, sim, nrmse: dict, title: str = "") -> Figure:
     """Rig (solid) and simulation (dashed) of the same scenario and controller: ε, ψ, θ with
     their references, and u1, u2; each axis's NRMSE in its panel."""
-    fig = _figure(9.0, 8.0)
+    fig = new_figure(9.0, 8.0)
     axes = fig.subplots(4, 1, sharex=True)
     labels = {"eps": r"roll $\epsilon$ [rad]", "psi": r"yaw $\psi$ [rad]",
               "theta": r"pitch $\theta$ [rad]"}  # fmt: skip

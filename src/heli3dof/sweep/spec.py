@@ -182,7 +182,9 @@ def _pair(value, where: str) -> tuple[float, float]:
     return number(value[0], f"{where}[0]"), number(value[1], f"{where}[1]")
 
 
-def _variable(path: str, table, section: str) -> Variable:
+def parse_variable(path: str, table, section: str) -> Variable:
+    """The variable at dotted ``path`` from its ``table`` (one distribution of [vary] or one
+    grid of [grid], by ``section``); ConfigError naming what is valid."""
     where = f"[{section}] {path!r}"
     kinds = DISTRIBUTIONS if section == "vary" else GRIDS
     if not isinstance(table, dict) or len(table) != 1 or next(iter(table)) not in kinds:
@@ -307,7 +309,7 @@ def from_dict(data: dict, *, default_name: str = "sweep", search=()) -> SweepSpe
         table = data.get(section, {})
         if not isinstance(table, dict):
             raise ConfigError(f"[{section}] must be a table of variables, got {table!r}")
-        sections[section] = tuple(_variable(p, t, section) for p, t in table.items())
+        sections[section] = tuple(parse_variable(p, t, section) for p, t in table.items())
     variables = sections["grid"] + sections["vary"]
     if not variables:
         raise ConfigError("a sweep needs at least one variable in [vary] or [grid]")
