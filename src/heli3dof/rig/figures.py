@@ -10,7 +10,7 @@ from ..plots import AXIS_COLOURS, new_figure
 from .realtime import COMPUTE, READ, WAKE, WRITE
 
 
-def timingnew_figure(record, title: str = "") -> Figure:
+def timing_figure(record, title: str = "") -> Figure:
     """(a) the period between wake-ups, (b) the compute time and the write's lateness after
     the deadline, as histograms [ms]; the period and its deadline-miss line marked."""
     a = record.array()
@@ -36,7 +36,7 @@ def timingnew_figure(record, title: str = "") -> Figure:
     return fig
 
 
-def replaynew_figure(rig, sim, nrmse: dict, title: str = "") -> Figure:
+def replay_figure(rig, sim, nrmse: dict, title: str = "") -> Figure:
     """Rig (solid) and simulation (dashed) of the same scenario and controller: ε, ψ, θ with
     their references, and u1, u2; each axis's NRMSE in its panel."""
     fig = new_figure(9.0, 8.0)
