@@ -1,12 +1,16 @@
 """Property-based: any scenario or sweep document either runs or is a ConfigError.
 
-Documents are drawn from the file schemas with valid values and hostile ones (wrong types,
-NaN and infinities, huge and negative numbers, unknown keys, out-of-range times); a tight
-work budget keeps every example short (a bomb is refused, not run).
+Scenario and sweep documents are drawn from the file schemas: three in four of valid values
+(they must run: a ConfigError there fails the test), one in four hostile, one value replaced
+by anything at all (wrong types, NaN and infinities, huge and negative numbers) or an unknown
+key added. The tests count the outcomes: at least half the documents run, and the ConfigErrors
+are the hostile ones. A tight work budget keeps every example short (a bomb is refused, not
+run).
 """
 
 from __future__ import annotations
 
+import copy
 import math
 
 import pytest
@@ -37,19 +41,20 @@ anything = st.recursive(
 small = st.floats(min_value=0.01, max_value=3.0)
 
 
-def value(valid):
-    """A valid value five times in six, anything at all otherwise."""
-    return st.one_of(*[valid] * 5, anything)
-
-
+#: Controllers and the gains of SECTIONS["controller"] each takes.
+CONTROLLER_GAINS = {"adaptive": ("limit", "K"), "adaptive-robust": ("limit", "K"),
+                    "pid": ("limit",), "smc": ("limit", "K"), "lqr": ("limit",),
+                    "adaptive-lab": ("limit", "K"), "lqr-kalman": ("limit",)}  # fmt: skip
 SECTIONS = {
-    "plant": {"M_h": small, "J_theta": small, "L_a": small, "mass_factor": small,
+    # plants within a factor of a few of Table 1 (a far lighter one is refused as too stiff
+    # for the realistic plant's friction at these step sizes: a ConfigError, rightly)
+    "plant": {"M_h": st.floats(0.3, 3.0), "J_theta": st.floats(0.02, 0.2),
+              "L_a": st.floats(0.3, 3.0), "mass_factor": st.floats(0.5, 2.0),
               "preset": st.sampled_from(["paper", "quanser"])},
-    "controller": {"name": st.sampled_from(["adaptive", "adaptive-robust", "pid", "smc", "lqr",
-                                            "adaptive-lab", "lqr-kalman"]),
-                   "limit": st.floats(1.0, 40.0),
+    "controller": {"limit": st.floats(1.0, 40.0),
                    "K": st.lists(st.floats(0.1, 100.0), min_size=3, max_size=3)},
-    "extensions": {"rotor_lag": st.floats(0.0, 0.1), "gyroscopic": st.booleans(),
+    "extensions": {"rotor_lag": st.one_of(st.just(0.0), st.floats(0.05, 0.1)),  # ≥ RK4 step
+                   "gyroscopic": st.booleans(),
                    "viscous": st.lists(st.floats(0.0, 1.0), min_size=3, max_size=3),
                    "thrust_constant": st.floats(0.05, 0.5)},
     "sensors": {"delay": st.integers(0, 5), "rates": st.sampled_from(["exact", "difference",
@@ -59,94 +64,149 @@ SECTIONS = {
 }  # fmt: skip
 TOP = {
     "base": st.sampled_from(["nominal", "disturbances", "sine", "realistic", "quanser-nominal"]),
-    "duration": st.floats(0.01, 2.0), "fs": st.floats(20.0, 400.0),
+    "duration": st.floats(0.1, 2.0), "fs": st.floats(50.0, 400.0),  # RK4 step < any rotor lag
     "substeps": st.integers(1, 20), "seed": st.integers(0, 2**31),
     "x0": st.lists(st.floats(-0.3, 0.3), min_size=6, max_size=6), "name": st.text(max_size=12),
 }  # fmt: skip
+#: Every HOSTILE-th document is hostile: one value replaced by anything, or an unknown key.
+HOSTILE = 4
 
 
 @st.composite
 def scenario_documents(draw):
+    """(document of valid values, the same made hostile: one value replaced by anything at
+    all or an unknown key added)."""
     doc = {"base": draw(TOP["base"]), "duration": draw(TOP["duration"])}
     for key in draw(st.lists(st.sampled_from(sorted(TOP)), max_size=4, unique=True)):
-        doc[key] = draw(value(TOP[key]))
+        doc[key] = draw(TOP[key])
     for section in draw(st.lists(st.sampled_from(sorted(SECTIONS)), max_size=3, unique=True)):
         keys = SECTIONS[section]
+        if section == "controller":
+            name = draw(st.sampled_from(sorted(CONTROLLER_GAINS)))
+            keys = {k: keys[k] for k in CONTROLLER_GAINS[name]}
         chosen = draw(st.lists(st.sampled_from(sorted(keys)), min_size=1, max_size=2, unique=True))
-        doc[section] = {k: draw(value(keys[k])) for k in chosen}
-    if draw(st.integers(0, 9)) == 0:
-        doc[draw(st.text(min_size=1, max_size=6))] = draw(anything)  # an unknown key
+        doc[section] = {k: draw(keys[k]) for k in chosen}
+        if section == "controller":
+            doc[section]["name"] = name
     if draw(st.integers(0, 5)) == 0:
-        doc["disturbances"] = {"jumps": [{"time": draw(value(st.floats(0.0, 5.0))),
-                                          "axis": draw(value(st.sampled_from(["eps", "psi"]))),
-                                          "value": draw(value(st.floats(-1.0, 1.0)))}]}  # fmt: skip
+        doc["disturbances"] = {"jumps": [{"time": draw(st.floats(0.0, 5.0)),
+                                          "axis": draw(st.sampled_from(["eps", "psi"])),
+                                          "value": draw(st.floats(-1.0, 1.0))}]}  # fmt: skip
     if draw(st.integers(0, 5)) == 0:
-        sine = {"amplitude": draw(value(small)), "frequency": draw(value(st.floats(0.1, 1e4)))}
+        sine = {"amplitude": draw(small), "frequency": draw(st.floats(0.1, 60.0))}  # < π·20 Hz
         doc["reference"] = {"psi": {"sine": sine}}
-    return doc
+    valid, doc = doc, copy.deepcopy(doc)
+    tables = [doc, *(t for t in doc.values() if isinstance(t, dict))]
+    table = draw(st.sampled_from(tables))
+    if draw(st.integers(0, 4)) == 0 or not table:
+        table[draw(st.text(min_size=1, max_size=6))] = draw(anything)  # an unknown key
+    else:
+        table[draw(st.sampled_from(sorted(table)))] = draw(anything)
+    return valid, doc
 
 
-@settings(max_examples=250, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(scenario_documents())
-@pytest.mark.filterwarnings("ignore::heli3dof.errors.Heli3dofWarning")
-def test_a_scenario_document_runs_or_is_a_config_error(doc):
+def _outcomes(strategy, check, n: int) -> list:
+    """``check(example, hostile)`` on ``n`` examples of ``strategy`` (hypothesis without an
+    example database: every call is a fresh draw), every HOSTILE-th one hostile (the
+    example's second document), the returned outcomes in a list."""
+    outcomes = []
+
+    @settings(max_examples=n, deadline=None, database=None,
+              suppress_health_check=[HealthCheck.too_slow])  # fmt: skip
+    @given(strategy)
+    def run(example):
+        hostile = len(outcomes) % HOSTILE == HOSTILE - 1
+        outcomes.append(check(example[hostile], hostile))
+
+    run()
+    return outcomes
+
+
+def _run_scenario(doc, hostile: bool) -> str:
     with checks.budget_of(BUDGET):
         try:
             result = from_dict(doc).run()
-        except ConfigError:
-            return
+        except ConfigError as exc:
+            assert hostile, f"a document of valid values was refused ({exc}): {doc}"
+            return "ConfigError"
     assert isinstance(result, SimResult)
     assert result.success or (result.t_fail is not None and "at t =" in result.message
                               or result.message.startswith("held at"))  # fmt: skip
     m = result.metrics()
     assert result.t.size < 2 or math.isfinite(m["sigma_e"])
+    return "hostile run" if hostile else "run"
+
+
+@pytest.mark.filterwarnings("ignore::heli3dof.errors.Heli3dofWarning")
+def test_a_scenario_document_runs_or_is_a_config_error():
+    # A document of valid values runs (never a ConfigError: _run_scenario fails on one); a
+    # hostile one (every HOSTILE-th) runs or is a ConfigError. So at least half the documents
+    # run (the loop is exercised, not only the validation) and the ConfigErrors are the
+    # hostile documents: at most 1/HOSTILE of all, and most of those (anything at all may
+    # happen to be a valid value, e.g. 0.5 for a mass).
+    _assert_shares(_outcomes(scenario_documents(), _run_scenario, 250), 200)
+
+
+def _assert_shares(outcomes: list, at_least: int) -> None:
+    n = len(outcomes)
+    ran = sum(o != "ConfigError" for o in outcomes) / n
+    refused = outcomes.count("ConfigError") / n
+    assert n >= at_least
+    assert ran >= 0.5, f"{ran:.0%} of {n} documents ran"
+    assert 0.6 / HOSTILE <= refused <= 1 / HOSTILE, f"{refused:.0%} of {n} refused"
+
+
+#: Sweep variables that every controller set below has, and ones that are not (hostile).
+SWEEP_PATHS = ["plant.mass_factor", "plant.M_h", "x0[0]", "extensions.rotor_lag",
+               "reference.psi[0].levels[0]"]  # fmt: skip
+BAD_SWEEP_PATHS = ["controller.K[0]", "sensors.delay", "plant.nope", "x0[9]"]
 
 
 @st.composite
 def sweep_documents(draw):
-    doc = {"base": "nominal", "seed": draw(value(st.integers(0, 100))),
-           "runs": draw(value(st.integers(1, 3))),
-           "controllers": draw(value(st.sampled_from([["pid"], ["adaptive", "lqr"]])))}  # fmt: skip
-    doc["scenario"] = {"base": "nominal", "duration": draw(st.floats(0.05, 0.5))}
-    del doc["base"]
-    paths = [
-        "plant.mass_factor",
-        "plant.M_h",
-        "x0[0]",
-        "controller.K[0]",
-        "sensors.delay",
-        "extensions.rotor_lag",
-        "reference.psi[0].levels[0]",
-        "plant.nope",
-        "x0[9]",
-    ]
-    pair = st.lists(value(small), min_size=2, max_size=2)
-    kinds = {"uniform": pair, "normal": pair, "log-uniform": pair,
-             "percent": value(st.floats(1.0, 90.0))}  # fmt: skip
-    vary = {}
-    for path in draw(st.lists(st.sampled_from(paths), min_size=1, max_size=2, unique=True)):
-        kind = draw(st.sampled_from(sorted(kinds)))
-        vary[path] = {kind: draw(kinds[kind])}
-    doc["vary"] = vary
+    """(valid, hostile) as ``scenario_documents``: the hostile one has one value or path
+    replaced."""
+    doc = {"scenario": {"base": "nominal", "duration": draw(st.floats(0.05, 0.5))},
+           "seed": draw(st.integers(0, 100)), "runs": draw(st.integers(1, 3)),
+           "controllers": draw(st.sampled_from([["pid"], ["adaptive", "lqr"]]))}  # fmt: skip
+    low, high = sorted(draw(st.lists(small, min_size=2, max_size=2, unique=True)))
+    kinds = {"uniform": [low, high], "log-uniform": [low, high],
+             "percent": draw(st.floats(1.0, 90.0))}  # fmt: skip
+    paths = draw(st.lists(st.sampled_from(SWEEP_PATHS), min_size=1, max_size=2, unique=True))
+    doc["vary"] = {p: {(k := draw(st.sampled_from(sorted(kinds)))): kinds[k]} for p in paths}
     if draw(st.booleans()):
-        doc["grid"] = {"plant.J_theta": {"linspace": [0.03, 0.06, draw(value(st.integers(2, 3)))]}}
-    return doc
+        doc["grid"] = {"plant.J_theta": {"linspace": [0.03, 0.06, draw(st.integers(2, 3))]}}
+    valid, doc = doc, copy.deepcopy(doc)
+    where = draw(st.sampled_from(["seed", "runs", "controllers", "value", "path"]))
+    if where == "path":
+        doc["vary"][draw(st.sampled_from(BAD_SWEEP_PATHS))] = {"uniform": [low, high]}
+    elif where == "value":
+        variable = doc["vary"][draw(st.sampled_from(sorted(doc["vary"])))]
+        variable[next(iter(variable))] = draw(anything)
+    else:
+        doc[where] = draw(anything)
+    return valid, doc
 
 
-@settings(max_examples=80, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(sweep_documents())
-@pytest.mark.filterwarnings("ignore::heli3dof.errors.Heli3dofWarning")
-def test_a_sweep_document_runs_or_is_a_config_error(doc):
+def _run_sweep(doc, hostile: bool) -> str:
     with checks.budget_of(BUDGET):
         try:
             spec = sweep_from_dict(doc)
-        except ConfigError:
-            return
+        except ConfigError as exc:
+            assert hostile, f"a sweep of valid values was refused ({exc}): {doc}"
+            return "ConfigError"
         rows = run_chunk(spec, 0, min(2, spec.total_runs), parallel=False)
     n = min(2, spec.total_runs) * len(spec.controllers)
     assert len(rows["run"]) == n and len(rows["message"]) == n
     for ok, message in zip(rows["success"], rows["message"], strict=True):
         assert isinstance(message, str) and (ok == (message == "completed"))
+    return "hostile run" if hostile else "run"
+
+
+@pytest.mark.filterwarnings("ignore::heli3dof.errors.Heli3dofWarning")
+def test_a_sweep_document_runs_or_is_a_config_error():
+    # as for scenario documents: valid ones run, the refused are the hostile ones
+    _assert_shares(_outcomes(sweep_documents(), _run_sweep, 80), 60)
 
 
 # ---------------------------------------------------------------- the newer surfaces (issue 25)
