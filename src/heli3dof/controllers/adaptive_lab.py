@@ -32,8 +32,8 @@ What is added for the lab plant (rotor lag, motor limits, encoders, delay, frict
    clipped, yaw also while θ* is held, pitch while u2 is clipped; projection onto
    p_box · P₀ (the only integrators are P̂, bounded by the box, and d, bounded by d_max).
 6. From the robust variant: yaw feedforward jerk limit (ψ̈_r rate-limited, adaptation keeps
-   the raw Υ_ψ), pitch limit; the thrust floor is available (``min_thrust``, a fraction of
-   the prior hover thrust) but off: it lifts top-heavy plants (hover thrust < floor) onto
+   the raw Υ_ψ), pitch limit; the thrust floor is available (``min_v1_fraction``, a fraction
+   of the prior hover thrust) but off: it lifts top-heavy plants (hover thrust < floor) onto
    the upper stop; without it S = sgn v1 handles negative thrust as Eq. 5 says.
 
 Gains are normalised by the prior P₀ (Eq. 10 of the nominal model): K_• = K̄_• P₀_•
@@ -66,28 +66,43 @@ from ..layout import Layout
 from ..model.params import PLANT_PRESETS
 from ..validate import choice, integer, number, number_tuple
 from .adaptive import roll_yaw_model, yaw_feedforward
-from .autopilot import AUTOPILOT, DT, MEMORY, clip, pitch_command, thrust_and_pitch
+from .autopilot import AUTOPILOT, DT, MEMORY, SATURATIONS, clip, pitch_command, thrust_and_pitch
 from .base import AutopilotController
 from .estimator import EST_PARAMS, EST_STATE, commit, disturbance, estimate, estimator_params
 from .estimator import rotor_forces as estimated_rotor_forces
 from .kinds import Kind
 
-SIGNALS = (
-    "v1", "v2", "theta_star", "saturated",
-    "theta_cmd", "dtheta_cmd", "ddtheta_cmd", "s_eps", "s_psi", "s_theta",
-    "P_eps_J", "P_eps_G", "P_psi", "P_theta",
-    "eps_hat", "psi_hat", "theta_hat", "deps_hat", "dpsi_hat", "dtheta_hat",
-    "rotor_front_hat", "rotor_back_hat", "u1_demand", "u2_demand", "pitch_limited",
-    "d_eps", "d_psi", "d_theta", "adapting", "theta_star_eq6",
+#: Signal rows: the adaptive controller's (v1, v2, θ*, saturated, the pitch command, s, P̂),
+#: then the state estimate x̂, the rotor forces the estimator believes act, the demands
+#: (u1, u2) before the allocation, whether θ* was held, the disturbance estimates d, the axes
+#: adapting (bit i: P̂_i, a float) and the θ* of Eq. 6 before its shaping.
+SIGNAL_ROWS = Layout(
+    "adaptive-lab signals", ("v1", 1), ("v2", 1), ("theta_star", 1), ("saturated", 1),
+    ("command", 3), ("s", 3), ("p_hat", 4), ("x_hat", 6), ("rotor_hat", 2), ("u1_demand", 1),
+    ("u2_demand", 1), ("pitch_limited", 1), ("d", 3), ("adapting", 1), ("theta_star_eq6", 1),
 )  # fmt: skip
+SIGNALS = SIGNAL_ROWS.row_names(
+    command=("theta_cmd", "dtheta_cmd", "ddtheta_cmd"), s=("s_eps", "s_psi", "s_theta"),
+    p_hat=("P_eps_J", "P_eps_G", "P_psi", "P_theta"),
+    x_hat=("eps_hat", "psi_hat", "theta_hat", "deps_hat", "dpsi_hat", "dtheta_hat"),
+    rotor_hat=("rotor_front_hat", "rotor_back_hat"), d=("d_eps", "d_psi", "d_theta"),
+)  # fmt: skip
+_S_V1, _S_V2 = SIGNAL_ROWS.at("v1"), SIGNAL_ROWS.at("v2")
+_S_THETA_STAR, _S_SAT = SIGNAL_ROWS.at("theta_star"), SIGNAL_ROWS.at("saturated")
+_S_CMD, _S_S, _S_PHAT = SIGNAL_ROWS.at("command"), SIGNAL_ROWS.at("s"), SIGNAL_ROWS.at("p_hat")
+_S_XHAT, _S_ROTOR = SIGNAL_ROWS.at("x_hat"), SIGNAL_ROWS.at("rotor_hat")
+_S_U1, _S_U2 = SIGNAL_ROWS.at("u1_demand"), SIGNAL_ROWS.at("u2_demand")
+_S_LIMITED, _S_D = SIGNAL_ROWS.at("pitch_limited"), SIGNAL_ROWS.at("d")
+_S_ADAPTING, _S_EQ6 = SIGNAL_ROWS.at("adapting"), SIGNAL_ROWS.at("theta_star_eq6")
 
 #: Parameter vector: the autopilot block first (``pitch_command`` reads it by offset), then the
 #: laws' gains (absolute, from the normalised ones and the prior), the robust options, the
 #: lag-aware pitch loop, the thrust allocation, then the estimator's block.
 PARAMS = Layout(
     "adaptive-lab",
-    AUTOPILOT, ("eta", 3), ("K", 3), ("gamma", 4), ("p_lo", 4),
-    ("p_hi", 4), ("v1_min", 1), ("ff_decay", 1), ("ff_rate", 1), ("pause", 1),
+    AUTOPILOT, ("eta", 3), ("K", 3), ("gamma", 4), ("p_min", 4),
+    ("p_max", 4), ("min_v1", 1), ("feedforward_decay", 1), ("feedforward_rate_limit", 1),
+    ("pause", 1),
     ("deadzone", 3), ("horizon", 1), ("lead", 1), ("lead_decay", 1), ("pitch_gain", 1),
     ("motor", 2), ("reserve", 1), ("use_estimate", 1), ("theta_rate", 1),
     ("pitch_rate_bound", 1), ("tilt_reserve", 1), ("min_tilt", 1), ("pitch_priority", 1),
@@ -97,14 +112,15 @@ PARAMS = Layout(
 #: derivative and previous u2 demand, then the estimator's state.
 STATE = Layout(
     "adaptive-lab state",
-    MEMORY, ("p_hat", 4), ("ff", 1), ("lead_rate", 1), ("u2_prev", 1),
+    MEMORY, ("p_hat", 4), ("feedforward", 1), ("lead_rate", 1), ("u2_prev", 1),
     ("theta_prev", 1), ("u2_need", 1),
     EST_STATE,
 )  # fmt: skip
 
 _ETA, _K, _GAMMA = PARAMS.at("eta"), PARAMS.at("K"), PARAMS.at("gamma")
-_PLO, _PHI, _VMIN = PARAMS.at("p_lo"), PARAMS.at("p_hi"), PARAMS.at("v1_min")
-_FFA, _FFR, _PAUSE = PARAMS.at("ff_decay"), PARAMS.at("ff_rate"), PARAMS.at("pause")
+_PLO, _PHI, _VMIN = PARAMS.at("p_min"), PARAMS.at("p_max"), PARAMS.at("min_v1")
+_FFA, _FFR = PARAMS.at("feedforward_decay"), PARAMS.at("feedforward_rate_limit")
+_PAUSE = PARAMS.at("pause")
 _DZ, _HOR, _LEAD = PARAMS.at("deadzone"), PARAMS.at("horizon"), PARAMS.at("lead")
 _LEADA, _PGAIN, _MOTOR = PARAMS.at("lead_decay"), PARAMS.at("pitch_gain"), PARAMS.at("motor")
 _RES, _USE, _EST = PARAMS.at("reserve"), PARAMS.at("use_estimate"), PARAMS.at("est_gain")
@@ -113,14 +129,14 @@ _NEED, _NEEDA = STATE.at("u2_need"), PARAMS.at("priority_decay")
 _PRB, _TILT = PARAMS.at("pitch_rate_bound"), PARAMS.at("tilt_reserve")
 _MIN_TILT, _PPRI = PARAMS.at("min_tilt"), PARAMS.at("pitch_priority")
 _EST_END = _EST + EST_PARAMS.size
-_PHAT, _FF, _LRATE = STATE.at("p_hat"), STATE.at("ff"), STATE.at("lead_rate")
+_PHAT, _FF, _LRATE = STATE.at("p_hat"), STATE.at("feedforward"), STATE.at("lead_rate")
 _U2P, _ES = STATE.at("u2_prev"), STATE.at("est_z")
 _ES_END = _ES + EST_STATE.size
 _COUNT = EST_STATE.at("est_count")
 _MEMORY = MEMORY.size
 _LIMIT, _SATURATION = AUTOPILOT.at("limit"), AUTOPILOT.at("saturation")
 _PITCH_LIMIT = AUTOPILOT.at("pitch_limit")
-_VIRTUAL = 0  # autopilot.SATURATIONS.index("virtual")
+_VIRTUAL = SATURATIONS.index("virtual")
 
 
 @njit(cache=True)
@@ -238,25 +254,22 @@ def adaptive_lab_step(params, state, y, r, signals):
     )
     sat = max(sat, max(c1, c2))
     commit(ep, es, xhat, front, back)
-    signals[0], signals[1], signals[2], signals[3] = v1, v2, theta_star, sat
-    signals[4], signals[5], signals[6] = th_c, dth_c, ddth_c
-    signals[7], signals[8], signals[9] = s_e, s_p, s_t
+    signals[_S_V1], signals[_S_V2], signals[_S_THETA_STAR], signals[_S_SAT] = (
+        v1, v2, theta_star, sat
+    )  # fmt: skip
+    signals[_S_CMD], signals[_S_CMD + 1], signals[_S_CMD + 2] = th_c, dth_c, ddth_c
+    signals[_S_S], signals[_S_S + 1], signals[_S_S + 2] = s_e, s_p, s_t
     for i in range(4):
-        signals[10 + i] = state[_PHAT + i]
+        signals[_S_PHAT + i] = state[_PHAT + i]
     for i in range(6):
-        signals[14 + i] = xhat[i]
-    signals[20], signals[21], signals[22], signals[23], signals[24] = (
-        f_front,
-        f_back,
-        u1_d,
-        u2_cmd,
-        pitch_limited,
-    )
+        signals[_S_XHAT + i] = xhat[i]
+    signals[_S_ROTOR], signals[_S_ROTOR + 1] = f_front, f_back
+    signals[_S_U1], signals[_S_U2], signals[_S_LIMITED] = u1_d, u2_cmd, pitch_limited
     for i in range(3):
-        signals[25 + i] = disturbance(es, i)
+        signals[_S_D + i] = disturbance(es, i)
     # Adaptation (12), forward Euler, paused while the motors' allocation clips (and, for
     # P̂_ψ, while the pitch limit holds θ*); a dead zone on |s| keeps noise from drifting P̂;
-    # projection onto the box [p_lo, p_hi].
+    # projection onto the box [p_min, p_max].
     # Per axis: roll and yaw pause while u1 is clipped (v1, v2 not realised), yaw also while
     # θ* is held (the yaw demand gave way), pitch while u2 is clipped.
     adapting = 0.0
@@ -270,7 +283,7 @@ def adaptive_lab_step(params, state, y, r, signals):
         adapting += 2.0**i
         p = state[_PHAT + i] - dt * params[_GAMMA + i] * grad[i]
         state[_PHAT + i] = min(max(p, params[_PLO + i]), params[_PHI + i])
-    signals[28], signals[29] = adapting, theta_eq6
+    signals[_S_ADAPTING], signals[_S_EQ6] = adapting, theta_eq6
     return u1, u2
 
 
@@ -288,7 +301,12 @@ TRACKING_TUNING = {"accel_psd": (1e-3, 1e-3, 1e-3), "filter_bandwidth": 80.0}
 
 @dataclass(frozen=True)
 class AdaptiveLabController(AutopilotController):
-    """The paper's controller (Eqs. 5–12) for a lab helicopter; docstring: see module."""
+    """The paper's controller (Eqs. 5–12) for a lab helicopter; docstring: see module.
+
+    The options it shares with ``AdaptiveController`` by meaning: min_v1_fraction, the thrust
+    floor v1 ≥ min_v1_fraction · the prior's hover thrust [-] (−inf: off); p_box, the
+    projection box [p_min, p_max] = p_box · P₀ [-]; feedforward_rate_limit R_f, the jerk
+    limit on the ψ̈_r of the yaw feedforward [rad/s³] (inf: off)."""
 
     model: str = "paper"
     prior: str | None = None
@@ -307,7 +325,7 @@ class AdaptiveLabController(AutopilotController):
     gamma: tuple[float, float, float, float] = (0.5, 0.5, 0.2, 0.2)
     p_hat0: tuple[float, float, float, float] = (1.0, 1.0, 1.0, 1.0)
     p_box: tuple[float, float] = (0.4, 2.5)
-    min_thrust: float = -math.inf
+    min_v1_fraction: float = -math.inf
     pause_when_saturated: bool = True
     deadzone: tuple[float, float, float] = (0.0, 0.0, 0.0)
     feedforward_bandwidth: float = math.inf
@@ -353,7 +371,7 @@ class AdaptiveLabController(AutopilotController):
             raise ConfigError(f"adaptive-lab p_box must hold 1 (the prior), got {(lo, hi)}")
         put(self, "p_box", (lo, hi))
         for key, kw in (
-            ("rotor_lag_prior", {"nonneg": True}), ("min_thrust", {"allow_inf": True}),
+            ("rotor_lag_prior", {"nonneg": True}), ("min_v1_fraction", {"allow_inf": True}),
             ("feedforward_bandwidth", {"positive": True, "allow_inf": True}),
             ("feedforward_rate_limit", {"positive": True, "allow_inf": True}),
             ("pitch_horizon", {"nonneg": True}), ("pitch_lead", {"nonneg": True}),
@@ -404,12 +422,12 @@ class AdaptiveLabController(AutopilotController):
     def absolute_gains(self) -> dict[str, np.ndarray]:
         """K and Γ of Eqs. 11–12 from the normalised gains and the prior P₀ (Eq. 10):
         K_• = K̄_• P₀_• (so that K̄ is the rate [1/s] at which s decays for P̂ = P),
-        Γ_i = γ̄_i P₀_i² and the projection box p_box · P₀."""
+        Γ_i = γ̄_i P₀_i² and the projection box p_box · P₀ (``p_min``, ``p_max``)."""
         p0 = self.nominal.regressor_params()
         k = np.array(self.K) * p0[[0, 2, 3]]
         gamma = np.array(self.gamma) * p0**2
         a, b = p0 * self.p_box[0], p0 * self.p_box[1]
-        return {"K": k, "gamma": gamma, "p_lo": np.minimum(a, b), "p_hi": np.maximum(a, b),
+        return {"K": k, "gamma": gamma, "p_min": np.minimum(a, b), "p_max": np.maximum(a, b),
                 "p_hat0": np.array(self.p_hat0) * p0}  # fmt: skip
 
     def kernel(self, dt: float) -> tuple[int, np.ndarray, np.ndarray]:
@@ -424,9 +442,11 @@ class AdaptiveLabController(AutopilotController):
         )  # fmt: skip
         params = PARAMS.pack(
             **self.autopilot_fields(dt), eta=self.eta, K=g["K"], gamma=g["gamma"],
-            p_lo=g["p_lo"], p_hi=g["p_hi"], v1_min=self.min_thrust * prior.hover_thrust,
-            ff_decay=math.exp(-self.feedforward_bandwidth * dt),
-            ff_rate=self.feedforward_rate_limit, pause=float(self.pause_when_saturated),
+            p_min=g["p_min"], p_max=g["p_max"],
+            min_v1=self.min_v1_fraction * prior.hover_thrust,
+            feedforward_decay=math.exp(-self.feedforward_bandwidth * dt),
+            feedforward_rate_limit=self.feedforward_rate_limit,
+            pause=float(self.pause_when_saturated),
             deadzone=self.deadzone, horizon=self.pitch_horizon, lead=self.pitch_lead,
             lead_decay=math.exp(-self.lead_bandwidth * dt), pitch_gain=prior.L_h / prior.J_theta,
             motor=(lo, hi), reserve=self.thrust_reserve * (hi - lo),

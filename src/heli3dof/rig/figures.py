@@ -4,17 +4,10 @@ its simulation."""
 from __future__ import annotations
 
 import numpy as np
-from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from ..plots import AXIS_COLOURS
+from ..plots import AXIS_COLOURS, new_figure
 from .realtime import COMPUTE, READ, WAKE, WRITE
-
-
-def _figure(width: float, height: float) -> Figure:
-    fig = Figure(figsize=(width, height), layout="constrained")
-    FigureCanvasAgg(fig)
-    return fig
 
 
 def timing_figure(record, title: str = "") -> Figure:
@@ -22,7 +15,7 @@ def timing_figure(record, title: str = "") -> Figure:
     the deadline, as histograms [ms]; the period and its deadline-miss line marked."""
     a = record.array()
     period = record.period
-    fig = _figure(9.0, 3.4)
+    fig = new_figure(9.0, 3.4)
     ax1, ax2 = fig.subplots(1, 2)
     wakes = a[:, WAKE] + record.samples() * period  # on the clock (relative to t0)
     intervals = np.diff(wakes) * 1e3
@@ -46,7 +39,7 @@ def timing_figure(record, title: str = "") -> Figure:
 def replay_figure(rig, sim, nrmse: dict, title: str = "") -> Figure:
     """Rig (solid) and simulation (dashed) of the same scenario and controller: ε, ψ, θ with
     their references, and u1, u2; each axis's NRMSE in its panel."""
-    fig = _figure(9.0, 8.0)
+    fig = new_figure(9.0, 8.0)
     axes = fig.subplots(4, 1, sharex=True)
     labels = {"eps": r"roll $\epsilon$ [rad]", "psi": r"yaw $\psi$ [rad]",
               "theta": r"pitch $\theta$ [rad]"}  # fmt: skip
