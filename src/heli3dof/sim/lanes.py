@@ -207,11 +207,11 @@ def _make_blocks(kind: int, extended: bool):
                 _take(z, V, _Z + j, 8)
                 kernels._apply_jumps(z, k, T.jumps, d)
                 if extended:
-                    extensions.apply_stops(z, T.extensions[ROW[j, _X]])
+                    extensions.apply_stops(z, _ext(V, j))
                 _copy(V, z, _Z + j, 8, LANES)
                 code = kernels._state_status(z, limits)
                 if extended and code == COMPLETED:
-                    code = kernels._stop_status(z, k, T.extensions[ROW[j, _X]], limits, since[j])
+                    code = kernels._stop_status(z, k, _ext(V, j), limits, since[j])
                 if code != COMPLETED:
                     status[i], samples[i], live[j] = code, k, False
                     finish(acc, pend, j, k, dt, metrics[i])
@@ -251,9 +251,8 @@ def _make_blocks(kind: int, extended: bool):
                     code = kernels._error_status(z, ref, sig[j, 2], limits)
                 if code == COMPLETED:
                     if extended:  # motor limits, rotor lag from the first command
-                        ext = T.extensions[ROW[j, _X]]
                         V[_CMD + j], V[_CMD + LANES + j] = extensions.command_rotors(
-                            z, k, u1, u2, ext, aux)  # fmt: skip
+                            z, k, u1, u2, _ext(V, j), aux)  # fmt: skip
                         V[_Z + 6 * LANES + j], V[_Z + 7 * LANES + j] = z[6], z[7]
                     else:
                         aux[0], aux[1] = extensions.rotor_forces(u1, u2)
