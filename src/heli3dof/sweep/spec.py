@@ -43,14 +43,13 @@ import hashlib
 import math
 import re
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 
 from ..controllers import make_controller
 from ..controllers.registry import check_names
 from ..errors import ConfigError
-from ..scenario import Scenario, preset, read_toml
+from ..scenario import Scenario, from_file, preset
 from ..scenario import from_dict as scenario_from_dict
 from ..scenario.paths import apply, change_tree, parse_path, value_at
 from ..validate import integer, number
@@ -182,7 +181,9 @@ def _pair(value, where: str) -> tuple[float, float]:
     return number(value[0], f"{where}[0]"), number(value[1], f"{where}[1]")
 
 
-def _variable(path: str, table, section: str) -> Variable:
+def parse_variable(path: str, table, section: str) -> Variable:
+    """The variable at dotted ``path`` from its ``table`` (one distribution of [vary] or one
+    grid of [grid], by ``section``); ConfigError naming what is valid."""
     where = f"[{section}] {path!r}"
     kinds = DISTRIBUTIONS if section == "vary" else GRIDS
     if not isinstance(table, dict) or len(table) != 1 or next(iter(table)) not in kinds:
@@ -307,7 +308,7 @@ def from_dict(data: dict, *, default_name: str = "sweep", search=()) -> SweepSpe
         table = data.get(section, {})
         if not isinstance(table, dict):
             raise ConfigError(f"[{section}] must be a table of variables, got {table!r}")
-        sections[section] = tuple(_variable(p, t, section) for p, t in table.items())
+        sections[section] = tuple(parse_variable(p, t, section) for p, t in table.items())
     variables = sections["grid"] + sections["vary"]
     if not variables:
         raise ConfigError("a sweep needs at least one variable in [vary] or [grid]")
@@ -348,9 +349,7 @@ def from_dict(data: dict, *, default_name: str = "sweep", search=()) -> SweepSpe
 
 def load(path) -> SweepSpec:
     """A sweep spec from a TOML file; syntax errors become ConfigError with the file name."""
-    return from_dict(
-        read_toml(path, "sweep file"), default_name=Path(path).stem, search=(Path(path).parent,)
-    )
+    return from_file(path, from_dict, "sweep file")
 
 
 def grid_values(spec: SweepSpec, points: np.ndarray) -> list[np.ndarray]:
