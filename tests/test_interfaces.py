@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from cases import same_run
 
 import heli3dof
 from heli3dof.cli import main
@@ -32,16 +33,6 @@ def at_root(monkeypatch):
 
 def short(name="nominal", **changes):
     return dataclasses.replace(preset(name), **{"duration": 2.0, **changes})
-
-
-def same_run(a, b) -> bool:
-    return (
-        np.array_equal(a.x, b.x)
-        and np.array_equal(a.u, b.u)
-        and a.signals.keys() == b.signals.keys()
-        and all(np.array_equal(a.signals[k], b.signals[k]) for k in a.signals)
-        and a.message == b.message
-    )
 
 
 # ---------------------------------------------------------------- user controllers

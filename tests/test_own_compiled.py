@@ -8,6 +8,7 @@ from pathlib import Path
 import numba
 import numpy as np
 import pytest
+from cases import same_run
 
 import heli3dof
 from examples.my_controller import PD, pd_step
@@ -22,16 +23,6 @@ from heli3dof.sweep import chunk
 from heli3dof.sweep.spec import from_dict
 
 ROOT = Path(__file__).resolve().parents[1]
-
-
-def same_run(a, b) -> bool:
-    return (
-        np.array_equal(a.x, b.x)
-        and np.array_equal(a.u, b.u)
-        and a.signals.keys() == b.signals.keys()
-        and all(np.array_equal(a.signals[k], b.signals[k]) for k in a.signals)
-        and a.message == b.message
-    )
 
 
 def test_compiled_pd_runs_the_python_pd_bit_for_bit_on_nominal():
