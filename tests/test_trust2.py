@@ -362,7 +362,7 @@ def test_a_field_named_kernel_does_not_make_a_built_in_controller():
     assert not has_kernel(WithKernelField()) and has_kernel(AdaptiveController())
     r = simulate(P, WithKernelField(), NOMINAL.reference, duration=0.3)
     assert r.success and r.info.controller.kernel == 0.5
-    with pytest.raises(ConfigError, match="simulate_batch runs built-in controllers"):
+    with pytest.raises(ConfigError, match="simulate_batch runs compiled controllers"):
         simulate_batch([P, P], WithKernelField(), NOMINAL.reference, duration=0.3)
 
 
