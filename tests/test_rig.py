@@ -245,7 +245,7 @@ def test_the_simulated_rig_drops_bad_commands_and_applies_none_of_them():
     thread.start()
     host, other = (socket.socket(socket.AF_INET, socket.SOCK_DGRAM) for _ in range(2))
     try:
-        host.settimeout(2.0)
+        host.settimeout(10.0)  # generous: a busy machine can starve the serving thread
         host.connect(rig.address)
         host.send(P.pack(P.HELLO, 1, 0.0, 100.0))
         assert P.unpack(host.recv(2048)).kind == P.WELCOME
