@@ -46,8 +46,12 @@ class Controller(Protocol):
     summaries, dumped by ``--dump-toml`` and swept by dotted paths (``controller.kp[0]``).
     """
 
-    name: str
-    signal_names: tuple[str, ...]
+    # read-only members: a frozen dataclass's fields and class attributes both qualify
+    @property
+    def name(self) -> str: ...
+
+    @property
+    def signal_names(self) -> tuple[str, ...]: ...
 
     def init(self, dt: float) -> Any:
         """The controller's initial state for the sample time ``dt`` [s]."""
@@ -223,6 +227,7 @@ class KernelState:
 class KernelController:
     """Mixin giving a built-in controller the plain-Python protocol on top of ``kernel``."""
 
+    name: str
     kind: int
     signal_names: tuple[str, ...]
 
@@ -242,6 +247,24 @@ class KernelController:
             self.kind, state.params, memory, np.asarray(y, float), np.asarray(ref, float), signals
         )
         return np.array(u), KernelState(state.params, memory), signals
+
+
+class _AutopilotOptions(Protocol):
+    """The fields ``AutopilotController.__post_init__`` checks: the controllers that share
+    its checks without subclassing it (backstepping, RBF) have them too."""
+
+    @property
+    def gain_shapes(self) -> tuple: ...
+    @property
+    def name(self) -> str: ...
+    @property
+    def limit(self) -> float: ...
+    @property
+    def saturation(self) -> str: ...
+    @property
+    def theta_derivative(self) -> str: ...
+    @property
+    def filter_bandwidth(self) -> float: ...
 
 
 @dataclass(frozen=True)
@@ -265,15 +288,15 @@ class AutopilotController(KernelController):
     #: (gain name, number of values, "positive" | "nonneg" | None) for ``__post_init__``.
     gain_shapes: ClassVar[tuple] = ()
 
-    def __post_init__(self):
+    def __post_init__(self: _AutopilotOptions):
         label = f"{self.name} controller"
         for key, n, sign in self.gain_shapes:
             checks = {sign: True} if sign else {}
             value = number_tuple(getattr(self, key), f"{label} {key}", n, **checks)
             object.__setattr__(self, key, value)
         for key in ("limit", "filter_bandwidth", "pitch_limit", "pitch_rate_limit"):
-            value = number(getattr(self, key), f"{label} {key}", positive=True, allow_inf=True)
-            object.__setattr__(self, key, value)
+            scalar = number(getattr(self, key), f"{label} {key}", positive=True, allow_inf=True)
+            object.__setattr__(self, key, scalar)
         if math.isinf(self.limit) or math.isinf(self.filter_bandwidth):
             raise ConfigError(f"{label} limit and filter_bandwidth must be finite")
         choice(self.saturation, "saturation", SATURATIONS)

@@ -5,9 +5,13 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 from ..analysis.measures import measure
 from ..sim.result import SimResult
+
+if TYPE_CHECKING:
+    from ..scenario.scenario import Scenario
 
 #: The preset of the controller comparison (Fig. 9, Table 2).
 COMPARISON_PRESET = "nominal"
@@ -17,7 +21,7 @@ COMPARISON_PRESET = "nominal"
 class Run:
     """One preset's scenario, its result and the numbers measured on it (``measure``)."""
 
-    scenario: object
+    scenario: Scenario
     result: SimResult
     measured: dict
 
