@@ -228,6 +228,16 @@ def test_ctrl_c_and_a_lost_link_stop_safely_with_the_record_kept():
     assert rig.calls[-2:] == ["safe", "close"]
 
 
+def test_a_link_lost_before_the_first_measurement_stops_safely():
+    # mypy found it: the silence since the last arrival was computed from None (a TypeError)
+    scenario = lab(1.0)
+    rig = PlantRig(scenario, lose_at=0)
+    run = run_hil(scenario, rig)
+    assert (run.outcome, run.exit_code) == ("lost", 3) and len(run.result.t) == 0
+    assert run.result.message == "rig link lost at t = 0.00 s"
+    assert run.timing["link_lost_after_s"] is None and rig.calls[-2:] == ["safe", "close"]
+
+
 def test_the_rigs_watchdog_bit_stops_the_run():
     scenario = lab(2.0)
     rig = PlantRig(scenario, watchdog_at=60)

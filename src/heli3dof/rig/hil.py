@@ -116,9 +116,10 @@ def run_hil(scenario, rig: Rig, *, duration: float | None = None,
     u = np.zeros((n, 2))
     signals = np.zeros((n, len(controller.signal_names)))
     aux = np.full((n, len(AUX_NAMES)), np.nan)
-    status, cause, outcome = Status.COMPLETED, None, "completed"
+    status, cause, outcome = Status.COMPLETED, "", "completed"  # every other outcome sets cause
     k = skipped = last = 0
-    silence = last_arrival = None
+    silence: float | None = None
+    last_arrival: float | None = None
     timing = None
     gc_was = gc.isenabled()
     with session(rig, fs) as info:
@@ -197,7 +198,8 @@ def run_hil(scenario, rig: Rig, *, duration: float | None = None,
                 tick += 1
         except LinkLost:
             cause, outcome = f"rig link lost at t = {k * dt:.2f} s", "lost"
-            silence = time.monotonic() - last_arrival
+            if last_arrival is not None:  # None: lost before the first measurement arrived
+                silence = time.monotonic() - last_arrival
         except KeyboardInterrupt:
             cause, outcome = f"interrupted (Ctrl-C) at t = {k * dt:.2f} s", "interrupted"
         except Terminated:

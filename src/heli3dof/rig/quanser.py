@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import math
 import urllib.parse
+from typing import Any
 
 import numpy as np
 
@@ -72,13 +73,25 @@ class QuanserRig(Rig):
     """A helicopter on a Quanser HIL card (see the module docstring)."""
 
     paced = True
+    # the OPTIONS, set by __init__
+    encoders: tuple[int, int, int]
+    counts: tuple[int, int, int]
+    signs: tuple[int, int, int]
+    offsets: tuple[float, float, float]
+    outputs: tuple[int, int]
+    output_signs: tuple[int, int]
+    gain: tuple[float]
+    vmax: tuple[float]
+    watchdog: tuple[float]
 
     def __init__(self, card_type: str, identifier: str, **options):
         self.card_type, self.identifier = card_type, identifier
         self.uri = f"quanser://{card_type}/{identifier}"
         for key, (_, _, default) in OPTIONS.items():
             setattr(self, key, options.get(key, default))
-        self.card = self.task = None
+        # quanser.hardware's HIL card and encoder task (the SDK has no type information)
+        self.card: Any = None
+        self.task: Any = None
         self.k = 0
 
     @classmethod
@@ -131,7 +144,8 @@ class QuanserRig(Rig):
         self.k = 0
         self.fs = fs
         vmax = self.vmax[0]
-        return RigInfo(fs, 1.0 / fs, tuple(self.counts), "V", (-vmax, vmax))
+        c1, c2, c3 = self.counts
+        return RigInfo(fs, 1.0 / fs, (c1, c2, c3), "V", (-vmax, vmax))
 
     def read(self, timeout: float) -> Measurement:
         """The card's next sample (the task's clock: ``timeout`` is not needed)."""
@@ -141,7 +155,8 @@ class QuanserRig(Rig):
             raise LinkLost(f"{self.uri}: {exc}") from None
         if got < 1:
             raise LinkLost(f"{self.uri}: the encoder task stopped")
-        counts = tuple(int(c) for c in self._counts)
+        e, p, t = (int(c) for c in self._counts)
+        counts = (e, p, t)
         angles = self._counts * self._scale + np.asarray(self.offsets)
         m = Measurement(self.k, self.k / self.fs, angles, counts)
         self.k += 1

@@ -296,7 +296,8 @@ class SimulatedRig:
                    applied=applied, drops=self.receiver.drops.as_dict())  # fmt: skip
 
     def _counts(self, y) -> tuple[int, int, int]:
-        return tuple(int(round(y[a] / self.quanta[a])) for a in range(3))
+        e, p, t = (int(round(y[a] / self.quanta[a])) for a in range(3))
+        return e, p, t
 
     def _refuse_other(self, data, source) -> None:
         """A HELLO from another host during a session: WELCOME refused (busy)."""

@@ -15,6 +15,7 @@ import select
 import socket
 import time
 import urllib.parse
+from typing import cast
 
 import numpy as np
 
@@ -55,9 +56,15 @@ class UdpRig(Rig):
     def from_uri(cls, uri: str) -> UdpRig:
         return cls(*parse_address(uri))
 
+    def _opened(self) -> tuple[socket.socket, RigInfo | None]:
+        """The socket and the rig's info (None during the handshake) of an open rig."""
+        if self.sock is None:
+            raise RuntimeError(f"the rig at {self.uri} is not open (call open first)")
+        return self.sock, self.info
+
     def _send(self, kind, *body, flags=0) -> None:
         self._seq += 1
-        self.sock.send(P.pack(kind, self._seq, time.monotonic(), *body, flags=flags))
+        self._opened()[0].send(P.pack(kind, self._seq, time.monotonic(), *body, flags=flags))
 
     def open(self, fs: float) -> RigInfo:
         try:
@@ -78,14 +85,15 @@ class UdpRig(Rig):
 
     def _handshake(self, fs: float) -> RigInfo:
         why = "no answer"
+        sock = self._opened()[0]
         for _ in range(HANDSHAKE_TRIES):
             self._send(P.HELLO, float(fs))
             end = time.monotonic() + HANDSHAKE_TIMEOUT / HANDSHAKE_TRIES
             while (left := end - time.monotonic()) > 0:
-                if not select.select([self.sock], [], [], left)[0]:
+                if not select.select([sock], [], [], left)[0]:
                     break
                 try:
-                    data = self.sock.recv(2048)
+                    data = sock.recv(2048)
                 except ConnectionRefusedError:
                     why = "connection refused: nothing listens there"
                     break
@@ -123,16 +131,17 @@ class UdpRig(Rig):
     def read(self, timeout: float) -> Measurement:
         end = time.monotonic() + timeout
         newest = None
+        sock, info = self._opened()
         while True:
             wait = 0.0 if newest is not None else max(0.0, end - time.monotonic())
-            if not select.select([self.sock], [], [], wait)[0]:
+            if not select.select([sock], [], [], wait)[0]:
                 if newest is not None:
                     break
                 if time.monotonic() >= end:
                     raise LinkLost(f"no measurement from {self.uri} within {timeout:.3g} s")
                 continue
             try:
-                data, address = self.sock.recvfrom(2048)
+                data, address = sock.recvfrom(2048)
             except ConnectionRefusedError:
                 raise LinkLost(f"the rig at {self.uri} is gone (connection refused)") from None
             frame = self.receiver.accept(data, address)
@@ -144,13 +153,14 @@ class UdpRig(Rig):
         self._last_read = newest.seq
         self._answer = newest.seq
         c = newest.body[:3]
-        q = 2.0 * math.pi / np.asarray(self.info.counts_per_rev, float)
+        q = 2.0 * math.pi / np.asarray(cast(RigInfo, info).counts_per_rev, float)
         return Measurement(newest.seq, newest.stamp, np.asarray(c, float) * q, c, newest.body[3])
 
     def write(self, u1: float, u2: float) -> None:
         front, back = 0.5 * (u1 + u2), 0.5 * (u1 - u2)
-        if self.info.unit == "V":
-            front, back = front / self.thrust_constant, back / self.thrust_constant
+        if cast(RigInfo, self._opened()[1]).unit == "V":
+            k = cast(float, self.thrust_constant)  # _welcome refuses a voltage rig without it
+            front, back = front / k, back / k
         self._send(P.COMMAND, self._answer, front, back)
 
     def safe(self) -> None:
