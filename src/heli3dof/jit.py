@@ -53,7 +53,7 @@ def _top_level_imports(path: Path, name: str, modules: dict[str, Path]) -> set[s
     at column 0; package ``__init__`` files excluded: they re-export, they hold no kernel
     constants)."""
     package = name if path.name == "__init__.py" else name.rpartition(".")[0]
-    found = set()
+    found: set[str] = set()
     for dots, module, names in _IMPORT.findall(path.read_text()):
         if dots:
             base = package.split(".") if package else []

@@ -124,7 +124,8 @@ class PlantExtensions:
         """Per-rotor force range [N] that the motor voltage limits allow."""
         if self.thrust_constant is None:
             return -math.inf, math.inf
-        return tuple(self.thrust_constant * v for v in self.voltage_limits)
+        low, high = (self.thrust_constant * v for v in self.voltage_limits)
+        return low, high
 
     def vector(self) -> np.ndarray:
         """Parameters for the compiled model (``VECTOR``)."""

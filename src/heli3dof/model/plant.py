@@ -163,5 +163,6 @@ def rk4_step(x, u1, u2, tau, p, h):
 def rhs(x, u, p: HeliParams, tau=(0.0, 0.0, 0.0)) -> np.ndarray:
     """dx/dt of Eq. 1 for a state ``x`` (6,), input ``u`` (2,) and torques ``tau`` (3,)."""
     x = np.asarray(x, dtype=float)
-    acc = accelerations(x[0], x[2], float(u[0]), float(u[1]), *map(float, tau), p.vector())
+    t0, t1, t2 = map(float, tau)
+    acc = accelerations(x[0], x[2], float(u[0]), float(u[1]), t0, t1, t2, p.vector())
     return np.concatenate([x[3:6], acc])

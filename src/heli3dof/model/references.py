@@ -50,8 +50,14 @@ class Steps:
         for t0, level in zip(self.times, self.levels, strict=True):
             jump, previous = level - previous, level
             # The samples at or after t0: a slice of a sorted grid (the engine's), else a mask.
-            on = slice(int(np.searchsorted(t, t0, "left")), None) if ordered else t >= t0
-            off = slice(0, on.start) if ordered else ~on
+            on: slice | np.ndarray
+            off: slice | np.ndarray
+            if ordered:
+                start = int(np.searchsorted(t, t0, "left"))
+                on, off = slice(start, None), slice(0, start)
+            else:
+                on = t >= t0
+                off = ~on
             tau = t[on] - t0
             decay = np.exp(-w * tau)
             out[0, on] += jump * (1.0 - (1.0 + w * tau) * decay)

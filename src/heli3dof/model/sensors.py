@@ -78,8 +78,8 @@ class Sensors:
         counts = self.counts_per_rev
         if isinstance(counts, str) or not isinstance(counts, list | tuple) or len(counts) != 3:
             raise ConfigError(f"sensors.counts_per_rev needs 3 integers, got {counts!r}")
-        counts = tuple(integer(c, f"sensors.counts_per_rev[{i}]") for i, c in enumerate(counts))
-        object.__setattr__(self, "counts_per_rev", counts)
+        checked = tuple(integer(c, f"sensors.counts_per_rev[{i}]") for i, c in enumerate(counts))
+        object.__setattr__(self, "counts_per_rev", checked)
         noise = number_tuple(self.noise_std, "sensors.noise_std", 3, nonneg=True)
         object.__setattr__(self, "noise_std", noise)
         object.__setattr__(self, "delay", integer(self.delay, "sensors.delay"))
@@ -134,12 +134,12 @@ def steady_kalman_gain(a, c, q, r: float, what: str) -> np.ndarray:
     """The steady-state Kalman gain (n,) of x⁺ = a x + w, y = c x + v (cov(w) = q,
     var(v) = r), from the a priori covariance of the discrete Riccati equation; a
     ConfigError naming ``what`` if there is no finite one."""
-    r = np.array([[r]])
+    rr = np.array([[r]])
     try:
         with warnings.catch_warnings():  # degenerate weights: the ConfigError below says it
             warnings.simplefilter("ignore", RuntimeWarning)
-            p = scipy.linalg.solve_discrete_are(a.T, c.T, q, r)
-            gain = (p @ c.T / (c @ p @ c.T + r)).ravel()
+            p = scipy.linalg.solve_discrete_are(a.T, c.T, q, rr)
+            gain = (p @ c.T / (c @ p @ c.T + rr)).ravel()
     except (np.linalg.LinAlgError, ValueError) as exc:
         raise ConfigError(f"{what}: no steady-state Kalman filter ({exc})") from None
     if not np.all(np.isfinite(gain)):
