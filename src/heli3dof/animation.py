@@ -18,6 +18,7 @@ import os
 import shutil
 from dataclasses import dataclass
 from pathlib import Path
+from typing import IO, cast
 
 import numpy as np
 from matplotlib.animation import FuncAnimation
@@ -250,7 +251,7 @@ def _scene(track: Track, fps: float, speed: float, dpi: int, force_scale: float 
     def update(k):
         i = min(int(np.searchsorted(track.t, times[k] - 1e-9)), track.t.size - 1)
         pose(ghost, track.ref[i, 0], track.ref[i, 1], track.theta_star[i])
-        pose(heli, *track.x[i, :3], forces=track.forces[i])
+        pose(heli, track.x[i, 0], track.x[i, 1], track.x[i, 2], forces=track.forces[i])
         for c in cursors:
             c.set_xdata([track.t[i], track.t[i]])
         stamp.set_text(f"t = {track.t[i]:5.2f} s")
@@ -335,7 +336,7 @@ def _mp4(images, path: Path, fps: float, progress) -> None:
     import subprocess
 
     with atomic_write(path, binary=True) as fh:
-        proc = None
+        proc: subprocess.Popen[bytes] | None = None
         try:
             for k, rgb in enumerate(images):
                 progress(k)
@@ -348,10 +349,14 @@ def _mp4(images, path: Path, fps: float, progress) -> None:
                          "-movflags", "frag_keyframe+empty_moov", "pipe:1"],
                         stdin=subprocess.PIPE, stdout=fh, stderr=subprocess.PIPE,
                     )  # fmt: skip
-                proc.stdin.write(np.ascontiguousarray(rgb).tobytes())
-            proc.stdin.close()
+                # stdin and stderr are pipes (PIPE), never None
+                cast(IO[bytes], proc.stdin).write(np.ascontiguousarray(rgb).tobytes())
+            if proc is None:  # frame_times gives at least one frame
+                raise Heli3dofError("no frames to encode")
+            cast(IO[bytes], proc.stdin).close()
             if proc.wait() != 0:
-                raise Heli3dofError(f"ffmpeg failed: {proc.stderr.read().decode()[-300:]}")
+                error = cast(IO[bytes], proc.stderr).read()
+                raise Heli3dofError(f"ffmpeg failed: {error.decode()[-300:]}")
         finally:
             if proc is not None and proc.poll() is None:
                 proc.kill()

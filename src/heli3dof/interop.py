@@ -137,7 +137,7 @@ def _operating_point(at, plant, inputs: str, names) -> tuple[np.ndarray, np.ndar
     if isinstance(at, str) and at == "hover":
         return hover_point(plant, inputs)
     if isinstance(at, numbers.Real) and not isinstance(at, bool):
-        if not abs(at) < math.pi / 2:
+        if not abs(float(at)) < math.pi / 2:
             raise ConfigError(f"at = {at!r}: the arm hovers only at a roll angle in "
                               f"(-pi/2, pi/2) rad")  # fmt: skip
         return hover_point(plant, inputs, float(at))

@@ -371,7 +371,7 @@ def comparison_figure(results: dict[str, SimResult], *, title: str | None = None
     kept_names = [n for n in names if any(results[n] is r for r in kept)]
     c_lim = _robust_limit([np.ravel(v) for name in kept_names
                            for v in controls[name] if v is not None])  # fmt: skip
-    limits = [_limit(r) for r in results.values() if _limit(r) is not None]
+    limits = [v for v in map(_limit, results.values()) if v is not None]
     if limits:
         c_lim = max(c_lim, 1.1 * max(limits))
     e_labels = (r"$e_\epsilon$", r"$e_\psi$", r"$e_\theta$")

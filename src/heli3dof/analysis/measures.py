@@ -129,7 +129,7 @@ def lyapunov_stats(result) -> dict:
         return {}
     sat = s.get("saturated", np.zeros(result.t.size))[:-1] > 0.5
     match = np.abs(result.errors[:-1, 2]) < THETA_MATCH
-    out = {}
+    out: dict[str, float] = {}
     for key, name in (("V_weighted", "lyap_w"), ("V", "lyap")):
         v = s[key]
         dv = np.diff(v)

@@ -13,6 +13,7 @@ import dataclasses
 import math
 from dataclasses import dataclass
 from functools import lru_cache
+from typing import Any
 
 import numba
 import numpy as np
@@ -275,14 +276,14 @@ def _split_batch(controller, args, extended, kw) -> BatchResult:
         }  # fmt: skip
         parts.append((index, simulate_batch(controller=controller, **sub, **kw, method="lanes")))
     first = parts[0][1]
-    merged = {}
+    merged: dict[str, Any] = {}
     for name in ("status", "samples", "metrics", "x", "u", "signals", "aux"):
         if getattr(first, name) is None:
             merged[name] = None
             continue
         out = np.empty((N, *getattr(first, name).shape[1:]), getattr(first, name).dtype)
-        for index, part in parts:
-            out[index] = getattr(part, name)
+        for index, batch in parts:
+            out[index] = getattr(batch, name)
         merged[name] = out
     return BatchResult(dt=first.dt, limits=first.limits, **merged)
 
@@ -402,9 +403,9 @@ def simulate_batch(
         jumps=jumps, torques=torques, offsets=offsets, sensors=sens, noise=noise,
     )  # fmt: skip
     module = lanes if method == "lanes" else kernels
-    extended = any(e.active for e in extensions)
+    any_extended = any(e.active for e in extensions)
     with deferred_interrupt():  # a Ctrl-C inside the kernel would crash numba's boxing
-        status, samples, metrics = module.batch_for(kind, extended, parallel)(
+        status, samples, metrics = module.batch_for(kind, any_extended, parallel)(
             tables, Timing(dt, substeps, limits.vector(dt)), n_sig, series,
             4 * numba.get_num_threads(),
         )  # fmt: skip

@@ -442,7 +442,11 @@ def _run_runs(kind, extended, first, step, tables, timing, n_sig, series, status
         ref = tables.references[i % tables.references.shape[0]]
         d = i % tables.jumps.shape[0]
         plant = PlantArgs(tables.plants[i], tables.extensions[i % tables.extensions.shape[0]])
-        control = Control(np.int64(kind), tables.control_params[i], tables.control_state[i].copy())
+        control = Control(
+            np.int64(kind),  # type: ignore[arg-type]  # numba: the int64 the loops specialise on
+            tables.control_params[i],
+            tables.control_state[i].copy(),
+        )
         disturbance = Disturbance(tables.jumps[d], tables.torques[d], tables.offsets[d])
         sensing = Sensing(tables.sensors[i % tables.sensors.shape[0]],
                           tables.noise[i % tables.noise.shape[0]])  # fmt: skip

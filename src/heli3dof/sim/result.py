@@ -9,6 +9,7 @@ import platform
 import subprocess
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -20,6 +21,10 @@ from ..model.params import REGRESSOR_NAMES, HeliParams, forces_from_inputs
 from ..model.references import Reference
 from ..model.sensors import Sensors
 from .status import Status
+
+if TYPE_CHECKING:
+    from ..controllers.base import Controller
+    from .engine import Limits
 
 STATE_COLUMNS = ("eps", "psi", "theta", "deps", "dpsi", "dtheta")
 REF_COLUMNS = ("eps_ref", "psi_ref", "deps_ref", "dpsi_ref", "ddeps_ref", "ddpsi_ref")
@@ -116,7 +121,7 @@ class RunInfo:
     sensors, seed) and the package version. Metrics, plots and the report read it; the
     controller never does."""
 
-    controller: object
+    controller: Controller
     duration: float
     scenario: str = ""
     plant: HeliParams = HeliParams()
@@ -331,7 +336,7 @@ class BatchResult:
     samples: np.ndarray
     metrics: np.ndarray
     dt: float
-    limits: object
+    limits: Limits
     x: np.ndarray | None = None
     u: np.ndarray | None = None
     signals: np.ndarray | None = None
