@@ -57,6 +57,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -283,7 +284,7 @@ MODEL_LIMITS = {"paper": (-10.0, 10.0), "quanser": (-2.85, 2.85)}
 #: tracking-first values, ``TRACKING_TUNING``, are one ``--set`` away (module docstring).
 SMOOTH_ACCEL_PSD = (1e-5, 1e-5, 1e-5)
 SMOOTH_FILTER_BANDWIDTH = 50.0
-TRACKING_TUNING = {"accel_psd": (1e-3, 1e-3, 1e-3), "filter_bandwidth": 80.0}
+TRACKING_TUNING: dict[str, Any] = {"accel_psd": (1e-3, 1e-3, 1e-3), "filter_bandwidth": 80.0}
 
 
 @dataclass(frozen=True)

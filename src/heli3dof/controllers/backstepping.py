@@ -41,7 +41,7 @@ import numpy as np
 from ..errors import ConfigError
 from ..validate import number, number_tuple
 from .autopilot import AUTOPILOT, DT, MEMORY, limit_u2, realise
-from .base import COMMON_SIGNALS, AutopilotController
+from .base import COMMON_SIGNALS, AutopilotController, check_autopilot_options
 
 SIGNALS = (
     *COMMON_SIGNALS,
@@ -134,7 +134,7 @@ class BacksteppingController:
     )  # fmt: skip
 
     def __post_init__(self):
-        AutopilotController.__post_init__(self)
+        check_autopilot_options(self)
         for key in ("p_min", "p_max"):
             value = number_tuple(getattr(self, key), f"{self.name} controller {key}", 4,
                                  allow_inf=True)  # fmt: skip

@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any, ClassVar, Protocol, runtime_checkable
+from typing import TYPE_CHECKING, Any, ClassVar, Protocol, runtime_checkable
 
 import numpy as np
 
@@ -227,7 +227,6 @@ class KernelState:
 class KernelController:
     """Mixin giving a built-in controller the plain-Python protocol on top of ``kernel``."""
 
-    name: str
     kind: int
     signal_names: tuple[str, ...]
 
@@ -249,9 +248,8 @@ class KernelController:
         return np.array(u), KernelState(state.params, memory), signals
 
 
-class _AutopilotOptions(Protocol):
-    """The fields ``AutopilotController.__post_init__`` checks: the controllers that share
-    its checks without subclassing it (backstepping, RBF) have them too."""
+class AutopilotOptions(Protocol):
+    """The fields ``check_autopilot_options`` checks."""
 
     @property
     def gain_shapes(self) -> tuple: ...
@@ -265,6 +263,24 @@ class _AutopilotOptions(Protocol):
     def theta_derivative(self) -> str: ...
     @property
     def filter_bandwidth(self) -> float: ...
+
+
+def check_autopilot_options(controller: AutopilotOptions) -> None:
+    """``AutopilotController``'s checks of its gains (``gain_shapes``) and options, made
+    tuples and floats in place; backstepping and RBF, which have those fields without
+    subclassing it, call it too."""
+    label = f"{controller.name} controller"
+    for key, n, sign in controller.gain_shapes:
+        checks = {sign: True} if sign else {}
+        value = number_tuple(getattr(controller, key), f"{label} {key}", n, **checks)
+        object.__setattr__(controller, key, value)
+    for key in ("limit", "filter_bandwidth", "pitch_limit", "pitch_rate_limit"):
+        scalar = number(getattr(controller, key), f"{label} {key}", positive=True, allow_inf=True)
+        object.__setattr__(controller, key, scalar)
+    if math.isinf(controller.limit) or math.isinf(controller.filter_bandwidth):
+        raise ConfigError(f"{label} limit and filter_bandwidth must be finite")
+    choice(controller.saturation, "saturation", SATURATIONS)
+    choice(controller.theta_derivative, "theta_derivative", THETA_DERIVATIVES)
 
 
 @dataclass(frozen=True)
@@ -288,19 +304,13 @@ class AutopilotController(KernelController):
     #: (gain name, number of values, "positive" | "nonneg" | None) for ``__post_init__``.
     gain_shapes: ClassVar[tuple] = ()
 
-    def __post_init__(self: _AutopilotOptions):
-        label = f"{self.name} controller"
-        for key, n, sign in self.gain_shapes:
-            checks = {sign: True} if sign else {}
-            value = number_tuple(getattr(self, key), f"{label} {key}", n, **checks)
-            object.__setattr__(self, key, value)
-        for key in ("limit", "filter_bandwidth", "pitch_limit", "pitch_rate_limit"):
-            scalar = number(getattr(self, key), f"{label} {key}", positive=True, allow_inf=True)
-            object.__setattr__(self, key, scalar)
-        if math.isinf(self.limit) or math.isinf(self.filter_bandwidth):
-            raise ConfigError(f"{label} limit and filter_bandwidth must be finite")
-        choice(self.saturation, "saturation", SATURATIONS)
-        choice(self.theta_derivative, "theta_derivative", THETA_DERIVATIVES)
+    if TYPE_CHECKING:  # each subclass names itself (a field; smc: a property)
+
+        @property
+        def name(self) -> str: ...
+
+    def __post_init__(self):
+        check_autopilot_options(self)
 
     def autopilot_fields(self, dt: float) -> dict:
         """The fields of the AUTOPILOT block that starts the parameter vector."""

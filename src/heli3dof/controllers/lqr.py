@@ -18,6 +18,7 @@ from __future__ import annotations
 import math
 import warnings
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 import scipy.linalg
@@ -151,7 +152,7 @@ class LQRController(KernelController):
         (δu1, u2) [1/N²]), vectors or diagonal matrices (default: the class's ``q``, ``r``);
         ``options`` are the other fields. ``gain()`` is then ``control.lqr`` of
         ``linearisation(plant)`` with those weights."""
-        weights = {}
+        weights: dict[str, Any] = {}
         for key, value, n in (("q", Q, 8), ("r", R, 2)):
             if value is None:
                 continue

@@ -37,7 +37,7 @@ from ..model.params import PLANT_PRESETS
 from ..validate import choice, number, number_tuple
 from .autopilot import DT, MEMORY, limit_u2, realise
 from .backstepping import autopilot_vector, axis_terms, rate_limited
-from .base import COMMON_SIGNALS, AutopilotController
+from .base import COMMON_SIGNALS, check_autopilot_options
 
 SIGNALS = (
     *COMMON_SIGNALS,
@@ -115,7 +115,7 @@ class RBFAdaptiveController:
     )  # fmt: skip
 
     def __post_init__(self):
-        AutopilotController.__post_init__(self)
+        check_autopilot_options(self)
         label = f"{self.name} controller"
         choice(self.model, f"{label} model", list(PLANT_PRESETS))
         put = object.__setattr__

@@ -18,6 +18,7 @@ import inspect
 import re
 import sys
 from pathlib import Path
+from typing import Any
 
 from ..errors import ConfigError
 from .adaptive import AdaptiveController
@@ -53,7 +54,7 @@ ROBUST = {
 }
 
 #: Registry: name -> (class, defaults that make the named variant).
-CONTROLLERS = {
+CONTROLLERS: dict[str, tuple[type[Any], dict[str, Any]]] = {
     "adaptive": (AdaptiveController, {}),
     "adaptive-robust": (AdaptiveController, ROBUST),
     "pid": (PIDController, {}),
@@ -183,7 +184,9 @@ def _user_controller(spec: str, base, search, gains: dict):
         raise ConfigError(f"controller {spec!r}: {exc} (gains given: {sorted(gains)})") from None
     except ValueError:  # no signature to check: the call says
         pass
-    start = base if isinstance(base, cls) and dataclasses.is_dataclass(base) else None
+    start = None
+    if isinstance(base, cls) and dataclasses.is_dataclass(base) and not isinstance(base, type):
+        start = base
     try:
         controller = cls(**gains) if start is None else dataclasses.replace(start, **gains)
     except KeyboardInterrupt:

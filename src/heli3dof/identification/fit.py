@@ -163,7 +163,7 @@ class Data:
 def _split(records, segments, delay, holdout, clip_samples):
     """(train, holdout) ``Data`` for ``delay``: each segment shifted by the delay (y[k + d]
     pairs with u[k]), cut where its record's held-out end begins, then cut into clips."""
-    parts = {"train": [], "holdout": []}
+    parts: dict[str, list[tuple[int, int, int]]] = {"train": [], "holdout": []}
     for s in segments:
         r = records[s.record]
         cut = int(round((1.0 - holdout) * r.t.size)) if holdout > 0 else r.t.size
@@ -171,7 +171,7 @@ def _split(records, segments, delay, holdout, clip_samples):
         for name, lo, hi in (("train", a, min(b, cut)), ("holdout", max(a, cut), b)):
             if hi - lo >= max(20, clip_samples // 4):
                 parts[name].append((s.record, lo, hi))
-    out = []
+    out: list[Data | None] = []
     for name in ("train", "holdout"):
         us, ys, ts, seg, cs, co, ro = [], [], [], [], [], [], []
         clip = 0
@@ -243,7 +243,7 @@ class Model:
         self.w = 1.0 / np.asarray(sigma, float)
         self.substeps, self.dt = substeps, dt
         self._batch = replay_batch
-        self._cache = (None, None)
+        self._cache: tuple[bytes, np.ndarray] | None = None
         self.rows = data.clip_rows()
 
     @property
@@ -279,7 +279,7 @@ class Model:
 
     def residuals(self, z) -> np.ndarray:
         key = z.tobytes()
-        if self._cache[0] == key:
+        if self._cache is not None and self._cache[0] == key:
             return self._cache[1]
         r = ((self.data.y - self.predict(z)) * self.w).ravel()
         r = np.where(np.isfinite(r), r, 1e6)
@@ -372,7 +372,8 @@ def _lagged(u, segment_start, lag, dt):
 def _regress(data: Data, lag, model, dt):
     """Equation-error fit: (θ globals, normalised residual) for one rotor lag."""
     window = max(7, int(round(0.15 / dt)) | 1)
-    rows, cols = [[], [], []], [[], [], []]
+    rows: list[list[np.ndarray]] = [[], [], []]
+    cols: list[list[np.ndarray]] = [[], [], []]
     u = _lagged(data.u, data.segment_start, lag, dt)
     starts = [*np.flatnonzero(data.segment_start), data.u.shape[0]]
     lab = model == "lab"
@@ -385,17 +386,14 @@ def _regress(data: Data, lag, model, dt):
         de, dp, dth = rate[keep, 0], rate[keep, 1], rate[keep, 2]
         u1, u2 = u[a:b][keep, 0], u[a:b][keep, 1]
         ce, se = np.cos(e), np.sin(e)
-        regs = [np.column_stack([ce, np.cos(t) * u1]), None, np.column_stack([u2])]
-        targets = [acc[keep, 0], None, acc[keep, 2]]
+        regs = [np.column_stack([ce, np.cos(t) * u1]), np.column_stack([ce * np.sin(t) * u1]),
+                np.column_stack([u2])]
+        targets = [acc[keep, 0], acc[keep, 1], acc[keep, 2]]
         if lab:
             # The gyroscopic form (model.extensions) times cos² ε is linear in the parameters.
-            regs[1] = np.column_stack([ce * np.sin(t) * u1])
             targets[1] = ce**2 * (acc[keep, 1] - 2.0 * (se / ce) * de * dp)
             for i, r in enumerate((de, dp, dth)):
                 regs[i] = np.column_stack([regs[i], -r, -np.tanh(r / COULOMB_VELOCITY)])
-        else:
-            regs[1] = np.column_stack([ce * np.sin(t) * u1])
-            targets[1] = acc[keep, 1]
         for i in range(3):
             # The same Savitzky–Golay smoothing on both sides (the accelerations are smoothed).
             reg = scipy.signal.savgol_filter(regs[i], window, 3, axis=0)

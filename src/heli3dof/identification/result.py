@@ -17,6 +17,7 @@ import json
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TypedDict
 
 import numpy as np
 
@@ -33,6 +34,17 @@ DEFAULT_LENGTHS = (_QUANSER.L_a, _QUANSER.L_w, _QUANSER.L_h)
 #: whose correlation exceeds CORRELATED, is not pinned by the data (a warning).
 WIDE, CORRELATED = 0.5, 0.95
 G = 9.81
+
+
+class Estimate(TypedDict):
+    """One parameter of ``Identification.parameters``: the estimate, its standard error and
+    95 % interval (low, high), in ``unit``."""
+
+    estimate: float
+    stderr: float
+    low: float
+    high: float
+    unit: str
 
 
 def plant_of(lumped, lengths=DEFAULT_LENGTHS) -> HeliParams:
@@ -94,9 +106,9 @@ class Identification:
         return np.sqrt(np.clip(np.diag(self.outcome.covariance), 0.0, None))
 
     @property
-    def parameters(self) -> dict[str, dict[str, float]]:
+    def parameters(self) -> dict[str, Estimate]:
         """Per parameter: estimate, stderr, low and high of the 95 % interval, unit."""
-        out = {}
+        out: dict[str, Estimate] = {}
         for name, est, se in zip(self.names, self.outcome.estimate, self.stderr, strict=True):
             out[name] = {"estimate": float(est), "stderr": float(se),
                          "low": float(est - 1.96 * se), "high": float(est + 1.96 * se),
@@ -221,9 +233,11 @@ class Identification:
         from matplotlib.figure import Figure
 
         o = self.outcome
-        held = o.holdout is not None
-        data, pred = (o.holdout, o.holdout_pred) if held else (o.train, o.train_pred)
-        fits = o.fit_holdout if held else o.fit_train
+        held = o.holdout is not None  # fit sets holdout_pred and fit_holdout with it
+        if o.holdout is not None and o.holdout_pred is not None and o.fit_holdout is not None:
+            data, pred, fits = o.holdout, o.holdout_pred, o.fit_holdout
+        else:
+            data, pred, fits = o.train, o.train_pred, o.fit_train
         fig = Figure(figsize=(10, 7.5), layout="constrained")
         FigureCanvasAgg(fig)
         axes = fig.subplots(3, 2, sharex=True)
