@@ -162,6 +162,7 @@ def compare(
     if isinstance(scenarios, str | Path) or not isinstance(scenarios, Iterable):
         scenarios = [scenarios]
     built = [build_scenario(s) for s in scenarios]
+    names: tuple[str, ...]
     if controllers is None:
         names = DEFAULT_CONTROLLERS
     else:

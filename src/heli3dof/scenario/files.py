@@ -34,6 +34,7 @@ import sys
 import tomllib
 from collections.abc import Callable
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 from ..controllers import make_controller
 from ..controllers.registry import CONTROLLERS, class_spec
@@ -46,8 +47,13 @@ from ..validate import integer, number, number_tuple
 from .presets import PRESETS, preset
 from .scenario import Scenario
 
+if TYPE_CHECKING:
+    from ..controllers.base import Controller
 
-def _keys(table: dict, where: str, allowed: set[str], required: set[str] = frozenset()) -> None:
+
+def _keys(
+    table: dict, where: str, allowed: set[str], required: set[str] | frozenset[str] = frozenset()
+) -> None:
     if not isinstance(table, dict):
         raise ConfigError(f"{where} must be a table, got {table!r}")
     unknown = sorted(set(table) - allowed)
@@ -58,7 +64,7 @@ def _keys(table: dict, where: str, allowed: set[str], required: set[str] = froze
         raise ConfigError(f"missing key(s) {missing} in {where}")
 
 
-def _build(cls: Callable, table: dict, where: str):
+def _build(cls: type[Any], table: dict, where: str):
     """Instantiate a dataclass from a table (the class checks the values), naming ``where``."""
     fields = [f for f in dataclasses.fields(cls) if f.init]
     required = {
@@ -288,11 +294,12 @@ def _dump(value, where: str):
     raise ConfigError(f"cannot export {where} = {value!r} to a scenario file")
 
 
-def _dump_controller(controller) -> dict:
+def _dump_controller(controller: Controller) -> dict:
     if not dataclasses.is_dataclass(controller):
         raise ConfigError(f"cannot export controller {controller!r}: not a dataclass")
     table = _dump(controller, "controller")
-    registered = CONTROLLERS.get(controller.name, (None,))[0]
+    entry = CONTROLLERS.get(controller.name)
+    registered = entry[0] if entry is not None else None
     if type(controller) is registered:
         table.pop("name", None)
         return {"name": controller.name, **table}

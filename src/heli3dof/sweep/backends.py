@@ -23,16 +23,17 @@ def local_backend(spec: SweepSpec, todo, workers: int | None = None):
 
     before = numba.get_num_threads()
     if workers is not None:
-        if not 1 <= workers <= numba.config.NUMBA_NUM_THREADS:
+        most = numba.config.NUMBA_NUM_THREADS  # type: ignore[attr-defined]  # numba sets it at import
+        if not 1 <= workers <= most:
             raise ConfigError(
-                f"--workers must be in 1..{numba.config.NUMBA_NUM_THREADS} for the local "
-                f"backend, got {workers}"
+                f"--workers must be in 1..{most} for the local backend, got {workers}"
             )
         numba.set_num_threads(workers)
     todo = list(todo)
     pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="heli3dof-sweep-prepare")
     try:
-        nxt = pool.submit(prepare_chunk, spec, *todo[0][1:]) if todo else None
+        if todo:
+            nxt = pool.submit(prepare_chunk, spec, *todo[0][1:])
         for i, (k, _, _) in enumerate(todo):
             prepared = nxt.result()
             if i + 1 < len(todo):

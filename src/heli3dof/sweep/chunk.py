@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, cast
 
 import numpy as np
 
@@ -19,6 +20,9 @@ from ..sim.engine import simulate_batch
 from ..sim.metrics import METRIC_NAMES
 from .sampling import build_controllers, build_scenarios, draws, values
 from .spec import SweepSpec
+
+if TYPE_CHECKING:
+    from ..scenario import Scenario
 
 #: Columns of every row, before and after the swept values.
 HEAD = ("run", "controller", "seed")
@@ -138,9 +142,10 @@ def prepare_chunk(spec: SweepSpec, start: int, stop: int) -> Prepared:
         if not ok:
             continue
         if not has_kernel(ctrls[ok[0]]):  # a user controller: the Python loop
+            built = [cast("Scenario", scenarios[k]) for k in ok]  # ok: no error message
             runs = [
-                dataclasses.replace(scenarios[k], controller=ctrls[k], seed=int(d.seed[k]))
-                for k in ok
+                dataclasses.replace(s, controller=ctrls[k], seed=int(d.seed[k]))
+                for s, k in zip(built, ok, strict=True)
             ]
             prepared.batches.append((np.asarray(ok) * m + j, {"python": runs}))
             continue

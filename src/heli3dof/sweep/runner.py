@@ -109,10 +109,10 @@ def run_sweep(
     if dask is None and client is None and workers is not None:
         import numba
 
-        if workers > numba.config.NUMBA_NUM_THREADS:
+        most = numba.config.NUMBA_NUM_THREADS  # type: ignore[attr-defined]  # numba sets it at import
+        if workers > most:
             raise ConfigError(
-                f"--workers must be in 1..{numba.config.NUMBA_NUM_THREADS} for the local "
-                f"backend, got {workers}"
+                f"--workers must be in 1..{most} for the local backend, got {workers}"
             )
     out = Path(out)
     check_folder(out, resume)

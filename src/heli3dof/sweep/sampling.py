@@ -15,6 +15,7 @@ from __future__ import annotations
 import dataclasses
 import numbers
 from dataclasses import dataclass
+from typing import cast
 
 import numpy as np
 
@@ -45,7 +46,7 @@ def draws(spec: SweepSpec, runs) -> Draws:
         for r in np.atleast_1d(np.asarray(listed, dtype=object)).tolist()
         if isinstance(r, bool)
         or not isinstance(r, numbers.Integral)
-        or not 0 <= r < spec.total_runs
+        or not 0 <= int(r) < spec.total_runs
     ]
     if bad:
         raise ConfigError(f"run index must be an integer in [0, {spec.total_runs}), got "
@@ -132,7 +133,7 @@ def run_scenario(spec: SweepSpec, run: int, controller: str) -> Scenario:
         if isinstance(built, str):
             raise ConfigError(f"run {run} has invalid values ({built}); it was not simulated")
     return dataclasses.replace(
-        scenario,
+        cast(Scenario, scenario),  # not an error message: checked above
         name=f"{spec.name}-run{run}-{controller}",
         controller=ctrl,
         seed=int(d.seed[0]),

@@ -196,6 +196,7 @@ def _variable(path: str, table, section: str) -> Variable:
         )
     kind, value = next(iter(table.items()))
     at = f"{where}.{kind}"
+    params: tuple[float, ...]
     if kind in ("uniform", "log-uniform"):
         lo, hi = _pair(value, at)
         if not lo < hi:
