@@ -32,6 +32,7 @@ import time
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING, cast
 
 import numpy as np
 
@@ -39,6 +40,10 @@ from ..errors import ConfigError
 from ..sweep.store import process_alive
 from .objective import Draws, aggregate
 from .space import Space
+
+if TYPE_CHECKING:
+    from ..controllers.base import Controller
+    from ..sweep.spec import SweepSpec
 
 #: Seconds after which a RUNNING trial with no recorded worker counts as abandoned.
 UNCLAIMED_AFTER = 60.0
@@ -86,11 +91,13 @@ def per_trial_sampler(name: str, seed: int):
     """A sampler that delegates to ``make_sampler(name, trial_seed(seed, n))`` for
     trial n (module docstring), and records each trial's worker (host:pid) when the trial is
     created."""
-    optuna = optuna_module()
+    optuna_module()  # Optuna installed (else a ConfigError naming the extra)
+    from optuna.samplers import BaseSampler
 
-    class PerTrialSampler(optuna.samplers.BaseSampler):
+    class PerTrialSampler(BaseSampler):
         def __init__(self):
-            self._number, self._inner = None, None
+            self._number: int | None = None
+            self._inner: BaseSampler | None = None
 
         def _for(self, trial):
             if trial.number != self._number:
@@ -126,9 +133,9 @@ class Setup:
     """Everything a worker needs (picklable): the tuning spec, controller, space and study."""
 
     name: str
-    base: object
+    base: Controller
     space: Space
-    spec: object
+    spec: SweepSpec
     objective: str
     sigma_c_weight: float
     trials: int
@@ -252,6 +259,7 @@ def _counted(study) -> list:
 
 def evaluate_params(setup: Setup, draws: Draws, params: dict):
     """(value, Evaluation) of the configuration with ``params``."""
+    penalty = cast(float, setup.penalty)  # tune_gains sets it before the first trial
     try:
         controller = setup.space.build(setup.base, params)
     except ConfigError as exc:
@@ -259,9 +267,9 @@ def evaluate_params(setup: Setup, draws: Draws, params: dict):
         from .objective import Evaluation
 
         nan = np.full(n, math.nan)
-        ev = Evaluation(np.zeros(n, bool), nan, nan.copy(), np.full(n, setup.penalty), str(exc))
+        ev = Evaluation(np.zeros(n, bool), nan, nan.copy(), np.full(n, penalty), str(exc))
     else:
-        ev = draws.evaluate(controller, sigma_c_weight=setup.sigma_c_weight, penalty=setup.penalty)
+        ev = draws.evaluate(controller, sigma_c_weight=setup.sigma_c_weight, penalty=penalty)
     return aggregate(ev.costs, setup.objective), ev
 
 
@@ -350,7 +358,8 @@ class Bar:
 
     def __init__(self, label: str, total: int, stream, study=None):
         self.label, self.total, self.stream = label, total, stream
-        self.t0, self.new, self.done, self.best = time.perf_counter(), 0, 0, None
+        self.t0, self.new, self.done = time.perf_counter(), 0, 0
+        self.best: tuple[int, float] | None = None
         if study is not None:
             self.poll(study, draw=False)
             self.new = 0

@@ -12,12 +12,18 @@ import os
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from ..errors import ConfigError
 from ..validate import choice, integer, number
 from .objective import Draws, aggregate, tuning_spec
 from .options import OBJECTIVES, SAMPLERS, STARTS
 from .space import Space, read_space, space_for
+
+if TYPE_CHECKING:
+    import pandas as pd
+
+    from ..controllers.base import Controller
 from .study import (
     Bar,
     Setup,
@@ -43,14 +49,14 @@ class TuneResult:
     trial (a pandas DataFrame); ``files``: what was written under ``out``."""
 
     controller: str
-    best: object
+    best: Controller
     best_params: dict
     best_value: float
     best_trial: int
-    default: object
+    default: Controller
     default_value: float
     holdout: dict | None
-    trials: object
+    trials: pd.DataFrame
     study: str
     storage: str | None
     space: Space
