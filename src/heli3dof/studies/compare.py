@@ -69,7 +69,8 @@ def run_comparison(
     from ..scenario.paths import override
     from .realism import versus_ideal
 
-    results, rows, seen = {}, [], {}
+    results, rows = {}, []
+    seen: dict[str, int] = {}
     for scenario in scenarios:
         scenario_rows = []
         realistic = scenario.extensions.active or scenario.sensors.active
@@ -108,12 +109,12 @@ def table_csv(rows: list[dict]) -> str:
 
 def table_markdown(rows: list[dict]) -> str:
     realistic = any(math.isfinite(r["sigma_e_ideal"]) for r in rows)
-    head = ("scenario", "controller", "kept control", "σ_e", "σ_e (ε+ψ)", "σ_c",
+    head: tuple[str, ...] = ("scenario", "controller", "kept control", "σ_e", "σ_e (ε+ψ)", "σ_c",
             "max |e| ε/ψ/θ [rad]", "saturated", "control variation [N]")  # fmt: skip
     head += ("motors clipped", "σ_e ideal", "σ_e / ideal") if realistic else ()
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for r in rows:
-        cells = (
+        cells: tuple[str, ...] = (
             r["scenario"], r["controller"] + ("" if r["gains"] == "defaults" else " (scenario)"),
             "yes" if r["success"] else f"no: {r['message']}",
             measured_cell(r), measured_cell(r, "sigma_e_eps_psi"), measured_cell(r, "sigma_c"),

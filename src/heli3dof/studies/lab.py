@@ -10,6 +10,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass
+from typing import Any
 
 from ..controllers import make_controller
 from ..scenario import PAPER_PRESETS, PRESETS
@@ -29,7 +30,7 @@ MOTOR_CLIP = 0.10
 #: a real rig's motors and excites its structure).
 VARIATION_FACTOR = 2.0
 #: One ingredient of adaptive-lab removed at a time (its options set to the "off" value).
-ABLATIONS = {
+ABLATIONS: dict[str, dict[str, Any]] = {
     "rates from the sensor stage, not the estimator": {"use_estimate": False},
     "no lag-aware pitch prediction (horizon 0)": {"pitch_horizon": 0.0},
     "no thrust and tilt reserves": {"tilt_reserve": 0.0, "thrust_reserve": 0.0},
@@ -83,7 +84,7 @@ def run_lab(rows: list[dict]) -> LabStudy:
     and lqr on REALISTIC_PRESETS."""
     ablation = []
     for label, change in ABLATIONS.items():
-        row = {"change": label}
+        row: dict[str, Any] = {"change": label}
         for preset in REALISTIC_PRESETS:
             run = dataclasses.replace(
                 PRESETS[preset], controller=make_controller(LAB_PRIOR[preset], **change)

@@ -43,6 +43,7 @@ def spec(
     names = tuple(controllers)
     for name in names:
         make_controller(name)  # unknown names: a ConfigError before anything runs
+    vary: list[tuple[str, str, tuple[float, ...]]]
     vary = [(f"plant.{k}", "percent", (100.0 * spread,)) for k in UNCERTAIN]
     vary += [(f"x0[{i}]", "uniform", (-max_error, max_error)) for i in range(3)]
     return SweepSpec(

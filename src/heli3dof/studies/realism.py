@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import dataclasses
 import time
+from typing import Any
 
 from ..analysis.rows import result_row
 from ..controllers import make_controller
@@ -117,7 +118,7 @@ def run_realistic(controllers=None, *, progress=None) -> dict:
     start = time.perf_counter()
     rows = [r for name in REALISTIC_PRESETS for r in degradation(PRESETS[name], controllers)]
     effect_controllers = (*DEFAULT_CONTROLLERS, "adaptive-lab")
-    study = {"controllers": effect_controllers, "degradation": rows,
+    study: dict[str, Any] = {"controllers": effect_controllers, "degradation": rows,
              "effects": one_at_a_time(effect_controllers),
              "lab": run_lab(rows)}  # fmt: skip
     say(f"realistic plant: {len(rows)} + {len(study['effects'])} runs and the lab controller "

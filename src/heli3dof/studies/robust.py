@@ -9,6 +9,7 @@ import dataclasses
 import math
 import time
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -197,8 +198,8 @@ def _mass_probe(robust) -> list[dict]:
     probe = []
     mass = PAPER_PRESETS["mass-x2"]
     psi_steps = mass.reference.step_times("psi")
-    for label, change in MASS_PROBE:
-        change = dict(change or {})
+    for label, probed in MASS_PROBE:
+        change: dict[str, Any] = dict(probed or {})
         if "gamma_psi" in change:
             g = change.pop("gamma_psi")
             change["gamma"] = (*robust.gamma[:2], g, robust.gamma[3])

@@ -32,6 +32,7 @@ import math
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING, cast
 
 import numpy as np
 
@@ -42,6 +43,9 @@ from ..scenario import PAPER_PRESETS, PRESETS
 from ..sweep.chunk import run_chunk
 from ..validate import integer
 from . import montecarlo
+
+if TYPE_CHECKING:
+    from ..controllers.base import Controller
 
 #: The study's controllers: the three advanced schemes, then the paper's and ours.
 STUDY_CONTROLLERS = (
@@ -75,7 +79,7 @@ class Entry:
     whether it runs in the Python loop and the Monte Carlo draws it got."""
 
     name: str
-    controller: object | None
+    controller: Controller | None
     source: str
     python: bool = False
     draws: int = 0
@@ -140,7 +144,7 @@ def load_tuned(folder) -> dict[str, dict]:
     folder = Path(folder)
     if not folder.is_dir():
         raise ConfigError(f"--tuned {str(folder)!r} is not a folder")
-    out = {}
+    out: dict[str, dict] = {}
     for path in sorted([*folder.glob("*/best.toml"), *folder.glob("*.toml")]):
         data = read_toml(path, "tuned configuration")
         table = data["controller"] if isinstance(data.get("controller"), dict) else data
@@ -181,9 +185,14 @@ def _failed_row(family: str, unit: str, name: str, why: str) -> dict:
             "error": why}  # fmt: skip
 
 
+def _built(entry: Entry) -> Controller:
+    """The configuration of an entry that built (``run_study`` runs no other)."""
+    return cast("Controller", entry.controller)
+
+
 def _single(family: str, preset: str, entry: Entry) -> dict:
     """The row of ``entry`` on preset ``preset`` (a run that raises: a row saying so)."""
-    scenario = dataclasses.replace(PRESETS[preset], controller=entry.controller)
+    scenario = dataclasses.replace(PRESETS[preset], controller=_built(entry))
     try:
         start = time.perf_counter()
         result = scenario.run()
@@ -202,14 +211,14 @@ def _single(family: str, preset: str, entry: Entry) -> dict:
 
 def _warm(entry: Entry) -> None:
     """One short run so that the timed runs exclude compiling (or building the NMPC)."""
-    scenario = dataclasses.replace(PRESETS["nominal"], controller=entry.controller, duration=0.1)
+    scenario = dataclasses.replace(PRESETS["nominal"], controller=_built(entry), duration=0.1)
     with contextlib.suppress(Exception):  # the timed runs report the failure
         scenario.run()
 
 
 def _monte_carlo(entry: Entry, draws: int, seed: int, parallel: bool) -> list[dict]:
     """The Monte Carlo rows of ``entry``: draws 0 … draws − 1 of ``montecarlo.spec``."""
-    base = dataclasses.replace(PAPER_PRESETS[montecarlo.MC_PRESET], controller=entry.controller)
+    base = dataclasses.replace(PAPER_PRESETS[montecarlo.MC_PRESET], controller=_built(entry))
     try:
         spec = montecarlo.spec(base, (entry.name,), runs=draws, seed=seed)
         rows = run_chunk(spec, 0, draws, parallel)
