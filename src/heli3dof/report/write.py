@@ -33,7 +33,7 @@ def _draw(build, path: Path) -> float:
 
 
 def _done(seconds: float) -> Future:
-    future = Future()
+    future: Future[float] = Future()
     future.set_result(seconds)
     return future
 

@@ -102,7 +102,8 @@ def _thresholds() -> list[str]:
 def effort_scale(sc) -> tuple[float, float, float]:
     """(limit [N], bound 3·limit²·T [N² s], hover cost (G/L_a)² [N²]) of a scenario."""
     c = sc.controller
-    cfg = dataclasses.asdict(c) if dataclasses.is_dataclass(c) else {}
+    is_config = dataclasses.is_dataclass(c) and not isinstance(c, type)
+    cfg = dataclasses.asdict(c) if is_config else {}
     limit = float(cfg.get("limit", 20.0))
     return limit, 3 * limit**2 * sc.duration, sc.plant.hover_thrust**2
 
@@ -191,7 +192,8 @@ def render(ctx: ReportContext) -> str:
         "",
     ]
     for name, missed in missed_claims(ctx).items():
-        run = ctx.run(name)
-        lines.append(f"- {diagnose_miss(run.scenario, run.result, missed)}")
+        missing = ctx.run(name)
+        if missing is not None:  # missed_claims names runs of ctx
+            lines.append(f"- {diagnose_miss(missing.scenario, missing.result, missed)}")
     lines += ["", "### Table 2 (proposed method)", "", _table2(ctx)]
     return "\n".join(lines)

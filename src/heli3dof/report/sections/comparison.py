@@ -134,14 +134,14 @@ def render(ctx: ReportContext) -> str:
     base = rows.get("adaptive")
     ratio_rows = []
     for key, label in (("sigma_e", "σ_e"), ("sigma_c", "σ_c")):
-        paper = paper_ratios(key)
+        paper_ratio = paper_ratios(key)
         for name in names:
             if name == "adaptive" or base is None:
                 continue
             ours = ratio(rows[name][key], base[key])
             eps_psi = ratio(rows[name]["sigma_e_eps_psi"], base["sigma_e_eps_psi"])
             ratio_rows.append([
-                f"{label} {name}/adaptive", fmt(paper.get(name)),
+                f"{label} {name}/adaptive", fmt(paper_ratio.get(name)),
                 "– (no θ*)" if key == "sigma_e" and not rows[name]["pitch_command"] else fmt(ours),
                 fmt(eps_psi) if key == "sigma_e" else "–",
             ])  # fmt: skip

@@ -85,7 +85,8 @@ def _judge_best(family: str):
             return Verdict(HOLDS, f"the paper's controller ranks 1st of {len(names)}")
         rng = np.random.default_rng(np.random.SeedSequence(study.options["seed"],
                                                            spawn_key=(23, 1)))  # fmt: skip
-        real, unclear = [], []
+        real: list[str] = []
+        unclear: list[str] = []
         for name in names[:at]:
             win, ci, is_real = versus(study.rows, family, name, "adaptive", rng,
                                       study.options["resamples"])  # fmt: skip

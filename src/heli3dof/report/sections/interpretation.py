@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 from ...analysis.measures import FINAL_WINDOW, TOL
 from ...controllers import make_controller
@@ -80,7 +80,9 @@ def interpretation_rows(
     base = by_name.get("nominal", runs[0])
     sc, p = base.scenario, base.scenario.plant
     c = sc.controller
-    cfg = dataclasses.asdict(c) if dataclasses.is_dataclass(c) else {}
+    cfg: dict[str, Any] = {}
+    if dataclasses.is_dataclass(c) and not isinstance(c, type):
+        cfg = dataclasses.asdict(c)
     fs, dt = float(sc.fs), 1.0 / float(sc.fs)
 
     def across(key, fn=max, unit=""):
