@@ -19,6 +19,7 @@ import warnings
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Protocol, cast
 
 import numba
 import numpy as np
@@ -92,6 +93,12 @@ def _scenario(value) -> Scenario:
         return resolve(str(value))
     raise ConfigError(f"scenario must be a preset name, a scenario file or a Scenario, got "
                       f"{value!r}")  # fmt: skip
+
+
+class _Compiled(Protocol):
+    """A built-in controller (``has_kernel``)."""
+
+    def kernel(self, dt: float) -> tuple[int, np.ndarray, np.ndarray]: ...
 
 
 def _controller(value, scenario: Scenario):
@@ -196,6 +203,8 @@ def check_reset(seed, options, num_envs: int | None = None) -> None:
 
 class Core:
     """N tracking environments (module docstring); ``options`` as ``TrackingEnv``'s."""
+
+    agent: Agent  # the action box and the residual's controller (set by ``configure``)
 
     def __init__(self, num_envs: int = 1, *, parallel: bool | None = None, **options):
         if isinstance(num_envs, bool) or not isinstance(num_envs, int) or num_envs < 1:
@@ -399,7 +408,7 @@ class Core:
 
     # ------------------------------------------------------------ episodes
 
-    def draw(self, i: int, rng: np.random.Generator) -> Scenario:
+    def draw(self, i: int | np.integer, rng: np.random.Generator) -> Scenario:
         """Draw environment i's next episode from ``rng`` and write it into row i; returns
         the episode as a scenario (its ``seed`` the noise seed: ``run()`` replays it with the
         scenario's controller)."""
@@ -438,7 +447,7 @@ class Core:
         self.episodes[i] = episode
         return episode
 
-    def _write(self, i: int, s: Scenario) -> None:
+    def _write(self, i: int | np.integer, s: Scenario) -> None:
         """Row i of the tables from the drawn scenario ``s``."""
         t = self.tables
         t.plants[i] = s.plant.vector()
@@ -453,7 +462,8 @@ class Core:
             a = self.agent
             a.autopilot[i] = AUTOPILOT.pack(**_autopilot(s.controller).autopilot_fields(self.dt))
             if self.mode == "residual":
-                _, a.control_params[i], a.control_init[i] = s.controller.kernel(self.dt)
+                compiled = cast(_Compiled, s.controller)  # _controller checked it
+                _, a.control_params[i], a.control_init[i] = compiled.kernel(self.dt)
 
     # ------------------------------------------------------------ stepping
 

@@ -4,6 +4,7 @@ run of the scenario with the agent in the controller's place (``heli3dof/Trackin
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
 
 import gymnasium as gym
 import numpy as np
@@ -13,6 +14,9 @@ from ..sim.status import Status
 from . import kernel
 from .core import REFERENCE_NAMES, STATE_NAMES, Core, check_reset
 from .render import draw
+
+if TYPE_CHECKING:
+    from ..scenario import Scenario
 
 
 def observation_names(action_names) -> tuple[str, ...]:
@@ -83,7 +87,7 @@ class TrackingEnv(gym.Env):
         self._step = np.array([kernel.STEP], np.int8)
         self._zeros = np.zeros((1, len(self.action_names)))
         self._done = True
-        self.episode = None
+        self.episode: Scenario | None = None
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         check_reset(seed, options)
@@ -109,7 +113,7 @@ class TrackingEnv(gym.Env):
                              f"{np.shape(action)}")  # fmt: skip
         out = self._core.step(a, self._step, resets=False)
         terminated, truncated = bool(out.terminated[0]), bool(out.truncated[0])
-        info = {"t": self.t}
+        info: dict[str, float | str] = {"t": self.t}
         if terminated:
             info["status"] = Status(int(out.status[0])).name.lower()
             info["message"] = self._core.message(0)

@@ -13,6 +13,8 @@ is kept).
 
 from __future__ import annotations
 
+from typing import cast
+
 import gymnasium as gym
 import numpy as np
 from gymnasium.utils import seeding
@@ -51,6 +53,7 @@ class TrackingVectorEnv(VectorEnv):
     def reset(self, *, seed=None, options: dict | None = None):
         N = self.num_envs
         check_reset(seed, options, N)
+        seeds: list[int | None]
         if seed is None:
             seeds = [None] * N
         elif isinstance(seed, int | np.integer):
@@ -77,9 +80,11 @@ class TrackingVectorEnv(VectorEnv):
                 self._core.configure(options)
             self._started = False  # until every environment of the mask is drawn
             for i in np.flatnonzero(mask):
-                if seeds[i] is not None or self._rngs[i] is None:
-                    self._rngs[i], _ = seeding.np_random(seeds[i])
-                self._core.draw(i, self._rngs[i])
+                rng = self._rngs[i]
+                if seeds[i] is not None or rng is None:
+                    rng, _ = seeding.np_random(seeds[i])
+                    self._rngs[i] = rng
+                self._core.draw(i, rng)
         except BaseException:  # a refused reset leaves the environments as they were
             # a draw that failed wrote nothing; one that passed wrote its row: reset again
             drawn = any(a is not b for a, b in zip(self._core.episodes, saved["episodes"],
@@ -103,7 +108,7 @@ class TrackingVectorEnv(VectorEnv):
         what = self._what
         resets = np.flatnonzero(what == kernel.RESET)
         for i in resets:
-            self._core.draw(i, self._rngs[i])
+            self._core.draw(i, cast(np.random.Generator, self._rngs[i]))  # set by reset
         out = self._core.step(a, what, resets=len(resets) > 0)
         self._what = np.where(out.terminated | out.truncated, kernel.RESET,
                               kernel.STEP).astype(np.int8)  # fmt: skip
