@@ -9,6 +9,7 @@ import json
 import sys
 import warnings
 from pathlib import Path
+from typing import Any
 
 # Only the standard library at the top: a Ctrl-C while the rest imports is caught by main().
 
@@ -341,7 +342,7 @@ def _budget(args):
     from .sim.checks import DEFAULT
     from .validate import number
 
-    changes = {}
+    changes: dict[str, Any] = {}
     if getattr(args, "max_memory", None) is not None:
         changes["max_memory"] = number(args.max_memory, "--max-memory [GiB]", positive=True) * 2**30
     if getattr(args, "max_steps", None) is not None:
@@ -367,7 +368,7 @@ def _compile_notice(args):
 INTERRUPTED = 130
 
 
-def interrupted(exc: BaseException) -> bool:
+def interrupted(exc: BaseException | None) -> bool:
     """Whether ``exc`` is a Ctrl-C: a ``KeyboardInterrupt``, or the ``SystemError`` numba's
     dispatcher raises when a compiled call returns with one pending ("returned a result with
     an exception set"), found through the exception's cause/context chain."""
