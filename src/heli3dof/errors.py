@@ -19,10 +19,12 @@ def warn(message: str, category: type[Warning] = Heli3dofWarning) -> None:
     points at the user's line, not at the module of the package that noticed the problem."""
     import os
     import sys
+    import types
     import warnings
 
     package = os.path.dirname(__file__) + os.sep
-    frame, level = sys._getframe(1), 2
+    frame: types.FrameType | None = sys._getframe(1)
+    level = 2
     while frame is not None and frame.f_code.co_filename.startswith(package):
         frame, level = frame.f_back, level + 1
     warnings.warn(message, category, stacklevel=level)

@@ -385,8 +385,11 @@ def _regress(data: Data, lag, model, dt):
         de, dp, dth = rate[keep, 0], rate[keep, 1], rate[keep, 2]
         u1, u2 = u[a:b][keep, 0], u[a:b][keep, 1]
         ce, se = np.cos(e), np.sin(e)
-        regs = [np.column_stack([ce, np.cos(t) * u1]), np.column_stack([ce * np.sin(t) * u1]),
-                np.column_stack([u2])]
+        regs = [
+            np.column_stack([ce, np.cos(t) * u1]),
+            np.column_stack([ce * np.sin(t) * u1]),
+            np.column_stack([u2]),
+        ]
         targets = [acc[keep, 0], acc[keep, 1], acc[keep, 2]]
         if lab:
             # The gyroscopic form (model.extensions) times cos² ε is linear in the parameters.
