@@ -7,7 +7,7 @@ import time
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
-from ..analysis.measures import measure
+from ..analysis.report_numbers import measure
 from ..sim.result import SimResult
 
 if TYPE_CHECKING:
