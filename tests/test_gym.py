@@ -243,6 +243,18 @@ def test_make_vec_uses_the_compiled_vector_env_and_reset_mask():
     np.testing.assert_array_equal(again[1:], after[1:])
 
 
+def test_a_first_reset_must_reset_every_environment():
+    # mypy found it: a masked first reset left environments without a generator, and the next
+    # step's autoreset drew from None (an AttributeError deep in numpy)
+    envs = TrackingVectorEnv(2, scenario=SHORT)
+    with pytest.raises(ValueError, match=r"leaves environment\(s\) \[1\] never reset"):
+        envs.reset(seed=0, options={"reset_mask": np.array([True, False])})
+    obs, _ = envs.reset(seed=0)
+    envs.step(np.zeros((2, 3)))
+    again, _ = envs.reset(seed=[None, 1], options={"reset_mask": np.array([False, True])})
+    np.testing.assert_array_equal(again[1], obs[1])
+
+
 def test_options_are_checked_and_reset_cannot_change_the_spaces():
     with pytest.raises(ConfigError, match="unknown option"):
         TrackingEnv(scenery="nominal")

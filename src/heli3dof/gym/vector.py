@@ -74,6 +74,10 @@ class TrackingVectorEnv(VectorEnv):
         if options and not mask.all():
             raise ValueError("reset options that change the environments need every "
                              "environment reset (no reset_mask)")  # fmt: skip
+        never = [int(i) for i in np.flatnonzero(~mask) if self._rngs[i] is None]
+        if never:  # step would autoreset them without a generator
+            raise ValueError(f"options['reset_mask'] leaves environment(s) {never} never "
+                             f"reset: the first reset resets every environment")  # fmt: skip
         saved, rngs, started = self._core.snapshot(), list(self._rngs), self._started
         try:
             if options:
@@ -108,7 +112,7 @@ class TrackingVectorEnv(VectorEnv):
         what = self._what
         resets = np.flatnonzero(what == kernel.RESET)
         for i in resets:
-            self._core.draw(i, cast(np.random.Generator, self._rngs[i]))  # set by reset
+            self._core.draw(i, cast(np.random.Generator, self._rngs[i]))  # reset gave it one
         out = self._core.step(a, what, resets=len(resets) > 0)
         self._what = np.where(out.terminated | out.truncated, kernel.RESET,
                               kernel.STEP).astype(np.int8)  # fmt: skip
