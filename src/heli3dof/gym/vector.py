@@ -6,7 +6,8 @@ episodes (noise seed and randomisation), so the vector environment equals N sing
 stepped side by side. Autoreset follows gymnasium 1.x's default (``AutoresetMode.NEXT_STEP``):
 the step after an environment terminates or truncates resets it (the action is ignored,
 reward 0, both flags false) and returns the new episode's first observation.
-``reset(options={"reset_mask": mask})`` resets the environments of a boolean mask only.
+``reset(options={"reset_mask": mask})`` resets the environments of a boolean mask only (the
+first reset resets them all).
 ``info["status"]`` holds each environment's engine status code (``Status``; 0 while control
 is kept).
 """
