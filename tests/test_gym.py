@@ -255,6 +255,16 @@ def test_a_first_reset_must_reset_every_environment():
     np.testing.assert_array_equal(again[1], obs[1])
 
 
+def test_the_residual_mode_refuses_a_scenario_with_a_python_controller():
+    # found while typing the residual's controller: an AttributeError ('no attribute kernel')
+    from examples.my_controller import PD
+
+    scenario = dataclasses.replace(NOMINAL_SHORT, controller=PD())
+    with pytest.raises(ConfigError, match="action_mode 'residual' needs a built-in controller"):
+        TrackingEnv(scenario=scenario, action_mode="residual")
+    TrackingEnv(scenario=scenario, action_mode="virtual").reset(seed=0)  # its autopilot: pid's
+
+
 def test_options_are_checked_and_reset_cannot_change_the_spaces():
     with pytest.raises(ConfigError, match="unknown option"):
         TrackingEnv(scenery="nominal")

@@ -280,6 +280,9 @@ class Core:
             penalty = float(weights[:3].sum()) * (0.5 * math.pi) ** 2
         penalty = number(penalty, "loss_penalty", nonneg=True)
         if self.mode == "residual":
+            if not has_kernel(controller):  # the scenario's own may be a Python controller
+                raise ConfigError(f"action_mode 'residual' needs a built-in controller (option "
+                                  f"controller or the scenario's), got {controller!r}")  # fmt: skip
             kind, cp, cs = controller.kernel(dt)
             kind = check_kind(kind)
             n_sig = len(controller.signal_names)
@@ -462,7 +465,7 @@ class Core:
             a = self.agent
             a.autopilot[i] = AUTOPILOT.pack(**_autopilot(s.controller).autopilot_fields(self.dt))
             if self.mode == "residual":
-                compiled = cast(_Compiled, s.controller)  # _controller checked it
+                compiled = cast(_Compiled, s.controller)  # configure checked the base's
                 _, a.control_params[i], a.control_init[i] = compiled.kernel(self.dt)
 
     # ------------------------------------------------------------ stepping
