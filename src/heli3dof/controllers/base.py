@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any, ClassVar, Protocol, runtime_checkable
+from typing import TYPE_CHECKING, Any, ClassVar, Protocol, runtime_checkable
 
 import numpy as np
 
@@ -46,8 +46,12 @@ class Controller(Protocol):
     summaries, dumped by ``--dump-toml`` and swept by dotted paths (``controller.kp[0]``).
     """
 
-    name: str
-    signal_names: tuple[str, ...]
+    # read-only members: a frozen dataclass's fields and class attributes both qualify
+    @property
+    def name(self) -> str: ...
+
+    @property
+    def signal_names(self) -> tuple[str, ...]: ...
 
     def init(self, dt: float) -> Any:
         """The controller's initial state for the sample time ``dt`` [s]."""
@@ -241,6 +245,41 @@ class KernelController:
         return np.array(u), KernelState(state.params, memory), signals
 
 
+class AutopilotOptions(Protocol):
+    """The fields ``check_autopilot_options`` checks."""
+
+    @property
+    def gain_shapes(self) -> tuple: ...
+    @property
+    def name(self) -> str: ...
+    @property
+    def limit(self) -> float: ...
+    @property
+    def saturation(self) -> str: ...
+    @property
+    def theta_derivative(self) -> str: ...
+    @property
+    def filter_bandwidth(self) -> float: ...
+
+
+def check_autopilot_options(controller: AutopilotOptions) -> None:
+    """``AutopilotController``'s checks of its gains (``gain_shapes``) and options, made
+    tuples and floats in place; backstepping and RBF, which have those fields without
+    subclassing it, call it too."""
+    label = f"{controller.name} controller"
+    for key, n, sign in controller.gain_shapes:
+        checks = {sign: True} if sign else {}
+        value = number_tuple(getattr(controller, key), f"{label} {key}", n, **checks)
+        object.__setattr__(controller, key, value)
+    for key in ("limit", "filter_bandwidth", "pitch_limit", "pitch_rate_limit"):
+        scalar = number(getattr(controller, key), f"{label} {key}", positive=True, allow_inf=True)
+        object.__setattr__(controller, key, scalar)
+    if math.isinf(controller.limit) or math.isinf(controller.filter_bandwidth):
+        raise ConfigError(f"{label} limit and filter_bandwidth must be finite")
+    choice(controller.saturation, "saturation", SATURATIONS)
+    choice(controller.theta_derivative, "theta_derivative", THETA_DERIVATIVES)
+
+
 @dataclass(frozen=True)
 class AutopilotController(KernelController):
     """Options shared by the controllers that act through the autopilot (Eqs. 5–6).
@@ -262,19 +301,13 @@ class AutopilotController(KernelController):
     #: (gain name, number of values, "positive" | "nonneg" | None) for ``__post_init__``.
     gain_shapes: ClassVar[tuple] = ()
 
+    if TYPE_CHECKING:  # each subclass names itself (a field; smc: a property)
+
+        @property
+        def name(self) -> str: ...
+
     def __post_init__(self):
-        label = f"{self.name} controller"
-        for key, n, sign in self.gain_shapes:
-            checks = {sign: True} if sign else {}
-            value = number_tuple(getattr(self, key), f"{label} {key}", n, **checks)
-            object.__setattr__(self, key, value)
-        for key in ("limit", "filter_bandwidth", "pitch_limit", "pitch_rate_limit"):
-            value = number(getattr(self, key), f"{label} {key}", positive=True, allow_inf=True)
-            object.__setattr__(self, key, value)
-        if math.isinf(self.limit) or math.isinf(self.filter_bandwidth):
-            raise ConfigError(f"{label} limit and filter_bandwidth must be finite")
-        choice(self.saturation, "saturation", SATURATIONS)
-        choice(self.theta_derivative, "theta_derivative", THETA_DERIVATIVES)
+        check_autopilot_options(self)
 
     def autopilot_fields(self, dt: float) -> dict:
         """The fields of the AUTOPILOT block that starts the parameter vector."""

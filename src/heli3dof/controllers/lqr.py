@@ -19,6 +19,7 @@ import functools
 import math
 import warnings
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 import scipy.linalg
@@ -169,7 +170,7 @@ class LQRController(KernelController):
         (δu1, u2) [1/N²]), vectors or diagonal matrices (default: the class's ``q``, ``r``);
         ``options`` are the other fields. ``gain()`` is then ``control.lqr`` of
         ``linearisation(plant)`` with those weights."""
-        weights = {}
+        weights: dict[str, Any] = {}
         for key, value, n in (("q", Q, 8), ("r", R, 2)):
             if value is None:
                 continue

@@ -19,6 +19,7 @@ import warnings
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Protocol, cast
 
 import numba
 import numpy as np
@@ -92,6 +93,12 @@ def _scenario(value) -> Scenario:
         return resolve(str(value))
     raise ConfigError(f"scenario must be a preset name, a scenario file or a Scenario, got "
                       f"{value!r}")  # fmt: skip
+
+
+class _Compiled(Protocol):
+    """A built-in controller (``has_kernel``)."""
+
+    def kernel(self, dt: float) -> tuple[int, np.ndarray, np.ndarray]: ...
 
 
 def _controller(value, scenario: Scenario):
@@ -197,6 +204,8 @@ def check_reset(seed, options, num_envs: int | None = None) -> None:
 class Core:
     """N tracking environments (module docstring); ``options`` as ``TrackingEnv``'s."""
 
+    agent: Agent  # the action box and the residual's controller (set by ``configure``)
+
     def __init__(self, num_envs: int = 1, *, parallel: bool | None = None, **options):
         if isinstance(num_envs, bool) or not isinstance(num_envs, int) or num_envs < 1:
             raise ConfigError(f"num_envs must be an integer >= 1, got {num_envs!r}")
@@ -271,6 +280,9 @@ class Core:
             penalty = float(weights[:3].sum()) * (0.5 * math.pi) ** 2
         penalty = number(penalty, "loss_penalty", nonneg=True)
         if self.mode == "residual":
+            if not has_kernel(controller):  # the scenario's own may be a Python controller
+                raise ConfigError(f"action_mode 'residual' needs a built-in controller (option "
+                                  f"controller or the scenario's), got {controller!r}")  # fmt: skip
             kind, cp, cs = controller.kernel(dt)
             kind = check_kind(kind)
             n_sig = len(controller.signal_names)
@@ -399,7 +411,7 @@ class Core:
 
     # ------------------------------------------------------------ episodes
 
-    def draw(self, i: int, rng: np.random.Generator) -> Scenario:
+    def draw(self, i: int | np.integer, rng: np.random.Generator) -> Scenario:
         """Draw environment i's next episode from ``rng`` and write it into row i; returns
         the episode as a scenario (its ``seed`` the noise seed: ``run()`` replays it with the
         scenario's controller)."""
@@ -438,7 +450,7 @@ class Core:
         self.episodes[i] = episode
         return episode
 
-    def _write(self, i: int, s: Scenario) -> None:
+    def _write(self, i: int | np.integer, s: Scenario) -> None:
         """Row i of the tables from the drawn scenario ``s``."""
         t = self.tables
         t.plants[i] = s.plant.vector()
@@ -453,7 +465,8 @@ class Core:
             a = self.agent
             a.autopilot[i] = AUTOPILOT.pack(**_autopilot(s.controller).autopilot_fields(self.dt))
             if self.mode == "residual":
-                _, a.control_params[i], a.control_init[i] = s.controller.kernel(self.dt)
+                compiled = cast(_Compiled, s.controller)  # configure checked the base's
+                _, a.control_params[i], a.control_init[i] = compiled.kernel(self.dt)
 
     # ------------------------------------------------------------ stepping
 

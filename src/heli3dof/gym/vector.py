@@ -6,12 +6,15 @@ episodes (noise seed and randomisation), so the vector environment equals N sing
 stepped side by side. Autoreset follows gymnasium 1.x's default (``AutoresetMode.NEXT_STEP``):
 the step after an environment terminates or truncates resets it (the action is ignored,
 reward 0, both flags false) and returns the new episode's first observation.
-``reset(options={"reset_mask": mask})`` resets the environments of a boolean mask only.
+``reset(options={"reset_mask": mask})`` resets the environments of a boolean mask only (the
+first reset resets them all).
 ``info["status"]`` holds each environment's engine status code (``Status``; 0 while control
 is kept).
 """
 
 from __future__ import annotations
+
+from typing import cast
 
 import gymnasium as gym
 import numpy as np
@@ -51,6 +54,7 @@ class TrackingVectorEnv(VectorEnv):
     def reset(self, *, seed=None, options: dict | None = None):
         N = self.num_envs
         check_reset(seed, options, N)
+        seeds: list[int | None]
         if seed is None:
             seeds = [None] * N
         elif isinstance(seed, int | np.integer):
@@ -71,15 +75,21 @@ class TrackingVectorEnv(VectorEnv):
         if options and not mask.all():
             raise ValueError("reset options that change the environments need every "
                              "environment reset (no reset_mask)")  # fmt: skip
+        never = [int(i) for i in np.flatnonzero(~mask) if self._rngs[i] is None]
+        if never:  # step would autoreset them without a generator
+            raise ValueError(f"options['reset_mask'] leaves environment(s) {never} never "
+                             f"reset: the first reset resets every environment")  # fmt: skip
         saved, rngs, started = self._core.snapshot(), list(self._rngs), self._started
         try:
             if options:
                 self._core.configure(options)
             self._started = False  # until every environment of the mask is drawn
             for i in np.flatnonzero(mask):
-                if seeds[i] is not None or self._rngs[i] is None:
-                    self._rngs[i], _ = seeding.np_random(seeds[i])
-                self._core.draw(i, self._rngs[i])
+                rng = self._rngs[i]
+                if seeds[i] is not None or rng is None:
+                    rng, _ = seeding.np_random(seeds[i])
+                    self._rngs[i] = rng
+                self._core.draw(i, rng)
         except BaseException:  # a refused reset leaves the environments as they were
             # a draw that failed wrote nothing; one that passed wrote its row: reset again
             drawn = any(a is not b for a, b in zip(self._core.episodes, saved["episodes"],
@@ -103,7 +113,7 @@ class TrackingVectorEnv(VectorEnv):
         what = self._what
         resets = np.flatnonzero(what == kernel.RESET)
         for i in resets:
-            self._core.draw(i, self._rngs[i])
+            self._core.draw(i, cast(np.random.Generator, self._rngs[i]))  # reset gave it one
         out = self._core.step(a, what, resets=len(resets) > 0)
         self._what = np.where(out.terminated | out.truncated, kernel.RESET,
                               kernel.STEP).astype(np.int8)  # fmt: skip

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, cast
 
 import numpy as np
 
@@ -20,6 +21,9 @@ from ..sim.engine import simulate_batch
 from ..sim.metric_kernels import METRIC_NAMES
 from .sampling import build_controllers, build_scenarios, draws, values
 from .spec import SweepSpec
+
+if TYPE_CHECKING:
+    from ..scenario import Scenario
 
 #: Columns of every row, before and after the swept values.
 HEAD = ("run", "controller", "seed")
@@ -139,9 +143,10 @@ def prepare_chunk(spec: SweepSpec, start: int, stop: int) -> Prepared:
         if not ok:
             continue
         if not runs_compiled(ctrls[ok[0]]):  # a plain-Python controller: the Python loop
+            built = [cast("Scenario", scenarios[k]) for k in ok]  # ok: no error message
             runs = [
-                dataclasses.replace(scenarios[k], controller=ctrls[k], seed=int(d.seed[k]))
-                for k in ok
+                dataclasses.replace(s, controller=ctrls[k], seed=int(d.seed[k]))
+                for s, k in zip(built, ok, strict=True)
             ]
             prepared.batches.append((np.asarray(ok) * m + j, {"python": runs}))
             continue
