@@ -5,7 +5,8 @@ base scenario, drawn by index as ``heli3dof sweep`` draws them) once; every eval
 runs a candidate on exactly those runs (common random numbers: two candidates differ by
 their gains, never by the draws) through the sweep's chunk path, i.e. one
 ``simulate_batch`` call on lanes for a built-in controller (per-run sensor-noise tables may
-split it in a few) and the engine's Python loop, run by run, for a user controller.
+split it in a few) or an own controller with a ``compiled(dt)`` step, and the engine's
+Python loop, run by run, for a plain-Python one.
 
 Cost of a run: σ_e + w·σ_c (w = ``sigma_c_weight``, 0 by default; Eq. 15) when it keeps
 control, by the engine's rule, capped at the penalty; a lost run (or every run of a
