@@ -371,14 +371,16 @@ def bench_batch(
             for i in range(2)
         )
     times = {m: [] for m in engine.METHODS}
+    cpu = {m: [] for m in engine.METHODS}  # the process's CPU seconds (all threads)
     res = {}
     for _ in range(repeat):
         for method in engine.METHODS:
             gc.collect()
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             res[method] = engine.simulate_batch(plants, controller, scenario.reference,
                                                 method=method, **kw)  # fmt: skip
             times[method].append(time.perf_counter() - t0)
+            cpu[method].append(time.process_time() - c0)
     same = all(
         np.array_equal(getattr(res["lanes"], k), getattr(res["scalar"], k))
         for k in ("status", "samples", "metrics")
@@ -389,6 +391,7 @@ def bench_batch(
         for m, t in times.items()
     }  # fmt: skip
     round_ratios = [s / l for s, l in zip(times["scalar"], times["lanes"], strict=True)]
+    cpu_ratios = [s / l for s, l in zip(cpu["scalar"], cpu["lanes"], strict=True)]
     best = per["lanes"]["best"]
     return {
         "scenario": scenario.name,
@@ -411,6 +414,8 @@ def bench_batch(
         "lanes_block": lanes.LANES,
         "lanes_over_scalar": per["scalar"]["best"] / best,
         "lanes_over_scalar_median_round": statistics.median(round_ratios),
+        "lanes_over_scalar_cpu": min(cpu["scalar"]) / min(cpu["lanes"]),
+        "lanes_over_scalar_cpu_median_round": statistics.median(cpu_ratios),
         "lanes_equal_scalar": bool(same),
         "threading_layer": numba.threading_layer(),
         "threads": numba.get_num_threads(),
@@ -459,6 +464,11 @@ def batch_lines(b: dict) -> list[str]:
         f"{b['lanes_over_scalar_median_round']:.2f}x median of the {b['repeat']} "
         f"interleaved rounds; lanes == scalar bit for bit: {b['lanes_equal_scalar']}; "
         f"first call scalar {b['first_call_2_runs_scalar']:.2f} s"
+    )
+    lines.append(
+        f"  on CPU time (all threads; what other processes on the cores change least): "
+        f"{b['lanes_over_scalar_cpu']:.2f}x best, {b['lanes_over_scalar_cpu_median_round']:.2f}x "
+        f"median round"
     )
     return lines
 

@@ -18,6 +18,7 @@ from heli3dof.controllers import (
     LQRController,
     PIDController,
     SMCController,
+    lqr,
     make_controller,
 )
 from heli3dof.controllers.autopilot import MEMORY, thrust_and_pitch
@@ -309,6 +310,20 @@ def test_boundary_layer_smc_tracks_better_than_the_sign_law(smc_nominal):
 
 
 DEFAULT_LQR = LQRController()
+
+
+def test_the_lqr_gain_is_solved_once_per_design_and_handed_out_as_copies():
+    """The cache behind lqr_gain: a second controller of the same design does not solve the
+    Riccati equation again, and a caller that changes its gain does not change the next one."""
+    lqr._lqr_gain.cache_clear()
+    k, p = lqr_gain(PLANT_PRESETS["quanser"], DEFAULT_LQR.q, DEFAULT_LQR.r)
+    k[:], p[:] = 0.0, 0.0
+    LQRController(model="quanser").kernel(0.01)
+    again, _ = lqr_gain(PLANT_PRESETS["quanser"], list(DEFAULT_LQR.q), DEFAULT_LQR.r)
+    assert lqr._lqr_gain.cache_info().misses == 1
+    assert np.abs(again).max() > 0.0
+    with pytest.raises(ConfigError, match="lqr weights"):
+        lqr_gain(PLANT_PRESETS["quanser"], DEFAULT_LQR.q, (0.0, 1.0))
 
 
 @pytest.mark.parametrize("model", sorted(PLANT_PRESETS))

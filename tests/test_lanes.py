@@ -11,6 +11,7 @@ import sys
 import numpy as np
 import pytest
 
+from heli3dof import vmath
 from heli3dof.controllers.base import has_kernel
 from heli3dof.controllers.registry import CONTROLLERS, make_controller
 from heli3dof.errors import ConfigError
@@ -237,6 +238,19 @@ def test_the_range_guard_redoes_a_step_whose_angles_leave_the_core_range():
     kw = dict(x0=x0, limits=off, duration=2.0)
     a = _batch(s, make_controller("pid"), "scalar", factors=(1.0, 1.0), **kw)
     b = _batch(s, make_controller("pid"), "lanes", factors=(1.0, 1.0), **kw)
+    _assert_agree(a, b)
+
+
+def test_the_adaptive_lanes_take_the_guarded_cos_beyond_the_core_range():
+    """A measured roll beyond vmath.SINCOS_MAX: the vectorised adaptive law takes that lane's
+    cos ε from the guarded vmath.cos, as the scalar step does (the other lane: the core)."""
+    s = PRESETS["nominal"]
+    off = Limits(max_roll=np.inf, max_pitch=np.inf, max_rate=np.inf, max_error=np.inf)
+    x0 = [[3e6, 0.0, 0.1, 0.0, 0.0, 0.0], [0.25, 0.25, 0.25, 0.0, 0.0, 0.0]]
+    kw = dict(x0=x0, limits=off, duration=0.5, keep_series=True)
+    a = _batch(s, make_controller("adaptive"), "scalar", factors=(1.0, 1.0), **kw)
+    b = _batch(s, make_controller("adaptive"), "lanes", factors=(1.0, 1.0), **kw)
+    assert abs(a.x[0, 0, 0]) > vmath.SINCOS_MAX and a.samples[0] > 1
     _assert_agree(a, b)
 
 

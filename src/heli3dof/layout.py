@@ -43,9 +43,15 @@ class Layout:
         object.__setattr__(self, "name", name)
         object.__setattr__(self, "fields", tuple(fields))
 
-    @property
+    @functools.cached_property
     def size(self) -> int:
         return sum(n for _, n in self.fields)
+
+    @functools.cached_property
+    def _slots(self) -> dict[str, tuple[int, int]]:
+        """Field → (offset, size), for ``pack`` (which the engine calls several times a run)."""
+        offsets = np.cumsum([0] + [n for _, n in self.fields]).tolist()
+        return {name: (offsets[i], n) for i, (name, n) in enumerate(self.fields)}
 
     def at(self, field: str) -> int:
         """Offset of ``field``."""
@@ -82,13 +88,13 @@ class Layout:
 
     def pack(self, **values) -> np.ndarray:
         """The vector holding ``values`` (every field, a number for size-1 fields)."""
-        missing = [n for n in self.names if n not in values]
-        unknown = sorted(set(values) - set(self.names))
-        if missing or unknown:
+        slots = self._slots
+        if values.keys() != slots.keys():
+            missing = [n for n in self.names if n not in values]
+            unknown = sorted(set(values) - set(self.names))
             raise ValueError(f"layout {self.name!r}: missing {missing}, unknown {unknown}")
         out = np.empty(self.size)
-        offset = 0
-        for name, n in self.fields:
+        for name, (offset, n) in slots.items():
             value = values[name]
             if n == 1 and isinstance(value, int | float):  # the common case, without numpy
                 out[offset] = value
@@ -99,7 +105,6 @@ class Layout:
                         f"layout {self.name!r}: {name} needs {n} values, got {value.size}"
                     )
                 out[offset : offset + n] = value
-            offset += n
         return out
 
     def unpack(self, vector) -> dict[str, float | np.ndarray]:

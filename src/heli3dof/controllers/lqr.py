@@ -15,6 +15,7 @@ this controller on the roll and yaw parts of σ_e.
 
 from __future__ import annotations
 
+import functools
 import math
 import warnings
 from dataclasses import dataclass, field
@@ -73,6 +74,15 @@ def linearisation(model: HeliParams) -> tuple[np.ndarray, np.ndarray]:
 
 def lqr_gain(model: HeliParams, q, r) -> tuple[np.ndarray, np.ndarray]:
     """(K (2, 8), P (8, 8)) minimising ∫ zᵀQz + δuᵀRδu dt for diagonal Q (8,), R (2,)."""
+    k, p = _lqr_gain(model, tuple(map(float, q)), tuple(map(float, r)))
+    return k.copy(), p.copy()
+
+
+@functools.lru_cache(maxsize=64)
+def _lqr_gain(model: HeliParams, q: tuple, r: tuple) -> tuple[np.ndarray, np.ndarray]:
+    """``lqr_gain``, solved once per design (a controller's validation and each ``kernel``
+    call ask for the same gain; a Riccati solve is milliseconds, tens when the cores are
+    busy)."""
     a, b = linearisation(model)
     try:
         with warnings.catch_warnings():  # degenerate weights: the ConfigError below says it

@@ -195,28 +195,44 @@ def _error_status(z, ref_row, theta_star, limits):
     return COMPLETED
 
 
-@njit(cache=True, inline="always")
-def _apply_jumps(x, k, jumps):
-    for j in range(jumps.shape[0]):
-        if jumps[j, _J_SAMPLE] == k:
-            x[int(jumps[j, _J_STATE])] += jumps[j, _J_VALUE]
+def _entry(table, d, r, c):
+    """table[r, c] of one run's disturbance table (rows, ·), or table[d, r, c] of a batch's
+    (D, rows, ·): the lane block reads its lanes' rows without a view (a view costs two
+    atomic reference counts per lane and sample)."""
+    return table[r, c] if table.ndim == 2 else table[d, r, c]
+
+
+@overload(_entry, inline="always")
+def _entry_impl(table, d, r, c):
+    if table.ndim == 2:
+        return lambda table, d, r, c: table[r, c]
+    return lambda table, d, r, c: table[d, r, c]
 
 
 @njit(cache=True, inline="always")
-def _measure(x, k, offsets, y):
+def _apply_jumps(x, k, jumps, d=0):
+    """The state jumps of sample k (row d of a batch's table)."""
+    for j in range(jumps.shape[-2]):
+        if _entry(jumps, d, j, _J_SAMPLE) == k:
+            x[int(_entry(jumps, d, j, _J_STATE))] += _entry(jumps, d, j, _J_VALUE)
+
+
+@njit(cache=True, inline="always")
+def _measure(x, k, offsets, y, d=0):
+    """y: the state x with the offsets active at sample k (row d of a batch's table)."""
     _copy6(y, x)
-    for j in range(offsets.shape[0]):
-        if offsets[j, _W_START] <= k < offsets[j, _W_END]:
-            y[int(offsets[j, _W_AXIS])] += offsets[j, _W_VALUE]
+    for j in range(offsets.shape[-2]):
+        if _entry(offsets, d, j, _W_START) <= k < _entry(offsets, d, j, _W_END):
+            y[int(_entry(offsets, d, j, _W_AXIS))] += _entry(offsets, d, j, _W_VALUE)
 
 
 @njit(cache=True, inline="always")
-def _torques(tau, k, torques):
-    """τ (3,): the sum of the torques active at sample k."""
-    tau[:] = 0.0
-    for j in range(torques.shape[0]):
-        if torques[j, _W_START] <= k < torques[j, _W_END]:
-            tau[int(torques[j, _W_AXIS])] += torques[j, _W_VALUE]
+def _torques(tau, k, torques, d=0):
+    """τ (3,): the sum of the torques active at sample k (row d of a batch's table)."""
+    tau[0] = tau[1] = tau[2] = 0.0
+    for j in range(torques.shape[-2]):
+        if _entry(torques, d, j, _W_START) <= k < _entry(torques, d, j, _W_END):
+            tau[int(_entry(torques, d, j, _W_AXIS))] += _entry(torques, d, j, _W_VALUE)
 
 
 @njit(cache=True)

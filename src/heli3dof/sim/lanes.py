@@ -63,9 +63,8 @@ _D, _Q, _S, _NOISE, _X = range(5)  # ROW: the table rows of a lane's run
 
 
 def _make_steps(rk4, rk4_extended, tag):
-    """One RK4 step of ``h`` [s] of lanes 0..n−1 of V of Eq. 1 and of the extended model, one
-    loop over the lanes each (the cores' builds vectorise; returns the count of arguments
-    outside their range)."""
+    """One RK4 step of ``h`` [s] of lanes 0..n−1 of V, Eq. 1 and the extended model, a loop over
+    the lanes each (the cores' builds vectorise); returns how many arguments left their range."""
 
     @njit(error_model="numpy")
     @specialised(tag)
@@ -97,15 +96,13 @@ _redo, _redo_extended = _make_steps(plant.rk4_guarded, extensions.rk4_extended_g
 
 @njit(cache=True, inline="always")
 def _copy(dst, src, at, count, stride):
-    """dst[at + c·stride] = src[c] for c < count, element by element (an array assignment
-    compiles numba's shape-mismatch message: seconds of a cold compile)."""
+    """dst[at + c·stride] = src[c] for c < count (an array assignment compiles a message)."""
     for c in range(count):
         dst[at + c * stride] = src[c]
 
 
 @njit(cache=True, inline="always")
-def _take(dst, src, at, count):
-    """dst[c] = src[at + c·LANES] for c < count (a lane's rows into a row)."""
+def _take(dst, src, at, count):  # dst[c] = src[at + c·LANES] for c < count (a lane into a row)
     for c in range(count):
         dst[c] = src[at + c * LANES]
 
@@ -114,9 +111,9 @@ def _make_integrate(step, redo, tag):
     @njit(error_model="numpy")
     @specialised(tag)
     def integrate(V, backup, n, h, substeps, live):
-        """``substeps`` RK4 steps of ``h`` [s] of lanes 0..n−1 of V (``PLANT``) by the cores,
-        the lanes not ``live`` from a zero state; if an argument left the cores' range, the
-        sample is redone from its start by the guarded build (``backup``: scratch)."""
+        """``substeps`` RK4 steps of ``h`` [s] of lanes 0..n−1 of V (``PLANT``) by the cores, the
+        lanes not ``live`` from zero; redone by the guarded build if an argument left the cores'
+        range (``backup``: scratch)."""
         for j in range(n):
             for r in range(0 if live[j] else _P // LANES):  # z, held, commands, torques
                 V[r * LANES + j] = 0.0
@@ -141,9 +138,11 @@ integrate_extended = _make_integrate(_step_extended, _redo_extended, 1)
 @njit(cache=True, error_model="numpy")
 def _adaptive_lanes(W, n):
     """``adaptive.adaptive_law`` for lanes 0..n−1 of W (``CONTROL``), in one vectorised loop."""
-    for j in range(n):
+    for j in range(n):  # cos ε by the core, or set by the block where |ε| is beyond its range
+        y0 = W[_Y + j]
+        cos_eps = vmath.sincos_core(y0)[1] if abs(y0) <= vmath.SINCOS_MAX else W[_COS + j]
         u1, u2, state, signals = adaptive.adaptive_law(
-            _params(W, j), _state(W, j), _y(W, j), _r(W, j), W[_COS + j], W[_CLIM + j]
+            _params(W, j), _state(W, j), _y(W, j), _r(W, j), cos_eps, W[_CLIM + j]
         )
         _set_state(W, j, state)
         _set_signals(W, j, signals)
@@ -206,39 +205,44 @@ def _make_blocks(kind: int, extended: bool):
                 if not live[j]:
                     continue
                 _take(z, V, _Z + j, 8)
-                kernels._apply_jumps(z, k, T.jumps[d])
+                kernels._apply_jumps(z, k, T.jumps, d)
                 if extended:
-                    extensions.apply_stops(z, T.extensions[ROW[j, _X]])
+                    extensions.apply_stops(z, _ext(V, j))
                 _copy(V, z, _Z + j, 8, LANES)
                 code = kernels._state_status(z, limits)
                 if extended and code == COMPLETED:
-                    code = kernels._stop_status(z, k, T.extensions[ROW[j, _X]], limits, since[j])
+                    code = kernels._stop_status(z, k, _ext(V, j), limits, since[j])
                 if code != COMPLETED:
                     status[i], samples[i], live[j] = code, k, False
                     finish(acc, pend, j, k, dt, metrics[i])
                     continue
-                kernels._measure(z, k, T.offsets[d], y)
+                kernels._measure(z, k, T.offsets, y, d)
                 if T.sensors[ROW[j, _S], _SENSORS_ON] != 0.0:
                     sens = T.sensors[ROW[j, _S]]
                     sensors.sense(y, k, sens, T.noise[ROW[j, _NOISE]], est[j],
                           line[j, : int(sens[_DELAY]) + 1], dt)  # fmt: skip
-                _copy(Y[j], y, 0, 6, 1)
+                for c in range(6):  # no row views in the loops (two atomic counts each)
+                    Y[j, c] = y[c]
                 if laned:
                     _copy(W, y, _Y + j, 6, LANES)
-                    _copy(W, T.references[ROW[j, _Q], k], _R + j, 6, LANES)
-                    W[_COS + j] = vmath.cos(y[0])
+                    for c in range(6):
+                        W[_R + c * LANES + j] = T.references[ROW[j, _Q], k, c]
+                    if not abs(y[0]) <= vmath.SINCOS_MAX:  # else the core's, in _adaptive_lanes
+                        W[_COS + j] = vmath.cos(y[0])
             if laned:
                 _adaptive_lanes(W, LANES)
             for j in range(LANES):  # the controller's output, the record, the held terms
                 i, k = run[j], K[j]
                 if not live[j]:
                     continue
-                ref = T.references[ROW[j, _Q], k]
+                ref = (T.references[ROW[j, _Q], k, 0], T.references[ROW[j, _Q], k, 1])
                 if laned:
-                    _take(sig[j], W, _SIG + j, n_sig)
+                    for c in range(n_sig):
+                        sig[j, c] = W[_SIG + c * LANES + j]
                     u1, u2 = W[_OUT + j], W[_OUT + LANES + j]
                 else:
-                    u1, u2 = kind_step(kind, T.control_params[i], ST[j], Y[j], ref, sig[j])
+                    r = T.references[ROW[j, _Q], k]
+                    u1, u2 = kind_step(kind, T.control_params[i], ST[j], Y[j], r, sig[j])
                 if keep:  # as the scalar loop's controller, also at a sample that ends the run
                     _copy(series.signals[i, k], sig[j], 0, n_sig, 1)
                 _take(z, V, _Z + j, 8)
@@ -247,9 +251,8 @@ def _make_blocks(kind: int, extended: bool):
                     code = kernels._error_status(z, ref, sig[j, 2], limits)
                 if code == COMPLETED:
                     if extended:  # motor limits, rotor lag from the first command
-                        ext = T.extensions[ROW[j, _X]]
                         V[_CMD + j], V[_CMD + LANES + j] = extensions.command_rotors(
-                            z, k, u1, u2, ext, aux)  # fmt: skip
+                            z, k, u1, u2, _ext(V, j), aux)  # fmt: skip
                         V[_Z + 6 * LANES + j], V[_Z + 7 * LANES + j] = z[6], z[7]
                     else:
                         aux[0], aux[1] = extensions.rotor_forces(u1, u2)
@@ -262,8 +265,8 @@ def _make_blocks(kind: int, extended: bool):
                         _copy(series.aux[i, k], Y[j], 0, 6, 1)
                         _copy(series.aux[i, k], aux, kernels._ROTORS, 3, 1)
                         series.u[i, k, 0], series.u[i, k, 1] = u1, u2
-                    kernels._torques(tau, k, T.torques[ROW[j, _D]])
-                    held = plant.held_terms(u1, u2, tau[0], tau[1], tau[2], T.plants[i])
+                    kernels._torques(tau, k, T.torques, ROW[j, _D])
+                    held = plant.held_terms(u1, u2, tau[0], tau[1], tau[2], _plant(V, j))
                     _copy(V, held, _HELD + j, 6, LANES)
                     _copy(V, tau, _TAU + j, 3, LANES)
                     if k < n - 1:
