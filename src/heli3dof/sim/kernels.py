@@ -202,7 +202,7 @@ def _entry(table, d, r, c):
     return table[r, c] if table.ndim == 2 else table[d, r, c]
 
 
-@overload(_entry, inline="always")
+@overload(_entry)
 def _entry_impl(table, d, r, c):
     if table.ndim == 2:
         return lambda table, d, r, c: table[r, c]
@@ -210,7 +210,7 @@ def _entry_impl(table, d, r, c):
 
 
 @njit(cache=True, inline="always")
-def _apply_jumps(x, k, jumps, d=0):
+def _apply_jumps(x, k, jumps, d):
     """The state jumps of sample k (row d of a batch's table)."""
     for j in range(jumps.shape[-2]):
         if _entry(jumps, d, j, _J_SAMPLE) == k:
@@ -218,7 +218,7 @@ def _apply_jumps(x, k, jumps, d=0):
 
 
 @njit(cache=True, inline="always")
-def _measure(x, k, offsets, y, d=0):
+def _measure(x, k, offsets, y, d):
     """y: the state x with the offsets active at sample k (row d of a batch's table)."""
     _copy6(y, x)
     for j in range(offsets.shape[-2]):
@@ -227,7 +227,7 @@ def _measure(x, k, offsets, y, d=0):
 
 
 @njit(cache=True, inline="always")
-def _torques(tau, k, torques, d=0):
+def _torques(tau, k, torques, d):
     """τ (3,): the sum of the torques active at sample k (row d of a batch's table)."""
     tau[0] = tau[1] = tau[2] = 0.0
     for j in range(torques.shape[-2]):
@@ -238,7 +238,7 @@ def _torques(tau, k, torques, d=0):
 @njit(cache=True)
 def _advance_ideal(z, k, u1, u2, torques, p, h, substeps, tau, aux):
     """``_advance`` with every extension off: the paper's Eq. 1 integrator advances x."""
-    _torques(tau, k, torques)
+    _torques(tau, k, torques, 0)
     aux[0], aux[1] = rotor_forces(u1, u2)
     aux[2] = 0.0
     x = z[:6]
@@ -258,7 +258,7 @@ def _advance(z, k, u1, u2, torques, plant, h, substeps, tau, work, aux):
     if ext[_EXT_ON] == 0.0:
         _advance_ideal(z, k, u1, u2, torques, p, h, substeps, tau, aux)
         return
-    _torques(tau, k, torques)
+    _torques(tau, k, torques, 0)
     cmd_front, cmd_back = command_rotors(z, k, u1, u2, ext, aux)
     for _ in range(substeps):
         rk4_step_extended(z, cmd_front, cmd_back, tau, p, ext, h, work)
@@ -268,7 +268,7 @@ def _advance(z, k, u1, u2, torques, plant, h, substeps, tau, work, aux):
 def _begin_sample(z, k, disturbance, plant, limits, y, since):
     """Apply sample k's jumps (held by the joint stops, if any), check the bounds and the time
     on a stop, and measure; returns the status (COMPLETED: go on)."""
-    _apply_jumps(z, k, disturbance.jumps)
+    _apply_jumps(z, k, disturbance.jumps, 0)
     ext = plant.extensions
     if ext[_EXT_ON] != 0.0:
         apply_stops(z, ext)
@@ -276,17 +276,17 @@ def _begin_sample(z, k, disturbance, plant, limits, y, since):
     if status == COMPLETED and ext[_EXT_ON] != 0.0:
         status = _stop_status(z, k, ext, limits, since)
     if status == COMPLETED:
-        _measure(z, k, disturbance.offsets, y)
+        _measure(z, k, disturbance.offsets, y, 0)
     return status
 
 
 @njit(cache=True)
 def _begin_sample_ideal(z, k, disturbance, limits, y):
     """``_begin_sample`` of the ideal plant (every extension off: no joint stops)."""
-    _apply_jumps(z, k, disturbance.jumps)
+    _apply_jumps(z, k, disturbance.jumps, 0)
     status = _state_status(z, limits)
     if status == COMPLETED:
-        _measure(z, k, disturbance.offsets, y)
+        _measure(z, k, disturbance.offsets, y, 0)
     return status
 
 

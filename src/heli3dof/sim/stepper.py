@@ -231,7 +231,7 @@ def hold(i, j, u1, u2, theta_star, tables, plants, timing, lanes):
     status = _record_sample(z, k, u1, u2, plants.y[i], ref_row, timing, record)
     if status != COMPLETED:
         return status
-    _torques(tau, k, tables.torques[i % tables.jumps.shape[0]])
+    _torques(tau, k, tables.torques[i % tables.jumps.shape[0]], 0)
     aux = record.aux[k]
     aux[_ROTORS], aux[_ROTORS + 1] = rotor_forces(u1, u2)
     aux[_ROTORS + 2] = 0.0
