@@ -195,34 +195,50 @@ def _error_status(z, ref_row, theta_star, limits):
     return COMPLETED
 
 
-@njit(cache=True, inline="always")
-def _apply_jumps(x, k, jumps):
-    for j in range(jumps.shape[0]):
-        if jumps[j, _J_SAMPLE] == k:
-            x[int(jumps[j, _J_STATE])] += jumps[j, _J_VALUE]
+def _entry(table, d, r, c):
+    """table[r, c] of one run's disturbance table (rows, ·), or table[d, r, c] of a batch's
+    (D, rows, ·): the lane block reads its lanes' rows without a view (a view costs two
+    atomic reference counts per lane and sample)."""
+    return table[r, c] if table.ndim == 2 else table[d, r, c]
+
+
+@overload(_entry)
+def _entry_impl(table, d, r, c):
+    if table.ndim == 2:
+        return lambda table, d, r, c: table[r, c]
+    return lambda table, d, r, c: table[d, r, c]
 
 
 @njit(cache=True, inline="always")
-def _measure(x, k, offsets, y):
+def _apply_jumps(x, k, jumps, d):
+    """The state jumps of sample k (row d of a batch's table)."""
+    for j in range(jumps.shape[-2]):
+        if _entry(jumps, d, j, _J_SAMPLE) == k:
+            x[int(_entry(jumps, d, j, _J_STATE))] += _entry(jumps, d, j, _J_VALUE)
+
+
+@njit(cache=True, inline="always")
+def _measure(x, k, offsets, y, d):
+    """y: the state x with the offsets active at sample k (row d of a batch's table)."""
     _copy6(y, x)
-    for j in range(offsets.shape[0]):
-        if offsets[j, _W_START] <= k < offsets[j, _W_END]:
-            y[int(offsets[j, _W_AXIS])] += offsets[j, _W_VALUE]
+    for j in range(offsets.shape[-2]):
+        if _entry(offsets, d, j, _W_START) <= k < _entry(offsets, d, j, _W_END):
+            y[int(_entry(offsets, d, j, _W_AXIS))] += _entry(offsets, d, j, _W_VALUE)
 
 
 @njit(cache=True, inline="always")
-def _torques(tau, k, torques):
-    """τ (3,): the sum of the torques active at sample k."""
-    tau[:] = 0.0
-    for j in range(torques.shape[0]):
-        if torques[j, _W_START] <= k < torques[j, _W_END]:
-            tau[int(torques[j, _W_AXIS])] += torques[j, _W_VALUE]
+def _torques(tau, k, torques, d):
+    """τ (3,): the sum of the torques active at sample k (row d of a batch's table)."""
+    tau[0] = tau[1] = tau[2] = 0.0
+    for j in range(torques.shape[-2]):
+        if _entry(torques, d, j, _W_START) <= k < _entry(torques, d, j, _W_END):
+            tau[int(_entry(torques, d, j, _W_AXIS))] += _entry(torques, d, j, _W_VALUE)
 
 
 @njit(cache=True)
 def _advance_ideal(z, k, u1, u2, torques, p, h, substeps, tau, aux):
     """``_advance`` with every extension off: the paper's Eq. 1 integrator advances x."""
-    _torques(tau, k, torques)
+    _torques(tau, k, torques, 0)
     aux[0], aux[1] = rotor_forces(u1, u2)
     aux[2] = 0.0
     x = z[:6]
@@ -242,7 +258,7 @@ def _advance(z, k, u1, u2, torques, plant, h, substeps, tau, work, aux):
     if ext[_EXT_ON] == 0.0:
         _advance_ideal(z, k, u1, u2, torques, p, h, substeps, tau, aux)
         return
-    _torques(tau, k, torques)
+    _torques(tau, k, torques, 0)
     cmd_front, cmd_back = command_rotors(z, k, u1, u2, ext, aux)
     for _ in range(substeps):
         rk4_step_extended(z, cmd_front, cmd_back, tau, p, ext, h, work)
@@ -252,7 +268,7 @@ def _advance(z, k, u1, u2, torques, plant, h, substeps, tau, work, aux):
 def _begin_sample(z, k, disturbance, plant, limits, y, since):
     """Apply sample k's jumps (held by the joint stops, if any), check the bounds and the time
     on a stop, and measure; returns the status (COMPLETED: go on)."""
-    _apply_jumps(z, k, disturbance.jumps)
+    _apply_jumps(z, k, disturbance.jumps, 0)
     ext = plant.extensions
     if ext[_EXT_ON] != 0.0:
         apply_stops(z, ext)
@@ -260,17 +276,17 @@ def _begin_sample(z, k, disturbance, plant, limits, y, since):
     if status == COMPLETED and ext[_EXT_ON] != 0.0:
         status = _stop_status(z, k, ext, limits, since)
     if status == COMPLETED:
-        _measure(z, k, disturbance.offsets, y)
+        _measure(z, k, disturbance.offsets, y, 0)
     return status
 
 
 @njit(cache=True)
 def _begin_sample_ideal(z, k, disturbance, limits, y):
     """``_begin_sample`` of the ideal plant (every extension off: no joint stops)."""
-    _apply_jumps(z, k, disturbance.jumps)
+    _apply_jumps(z, k, disturbance.jumps, 0)
     status = _state_status(z, limits)
     if status == COMPLETED:
-        _measure(z, k, disturbance.offsets, y)
+        _measure(z, k, disturbance.offsets, y, 0)
     return status
 
 
