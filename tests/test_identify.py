@@ -81,9 +81,9 @@ def test_targets_on_rigs_it_never_saw(experiment, tmp_path):
     """From one 60 s excite run each of 5 drawn rigs: lumped parameters within 3 %, viscous
     friction and rotor lag within 20 %, held-out fit ≥ 90 % per axis, 95 % intervals that
     cover the truth for ≥ 90 % of the parameters; adaptive-lab keeps control on each rig with
-    the identified, the true and the nominal prior. (Their σ_e are in docs/identify.md: on
-    these rigs σ_e moves by up to 10 % when one prior parameter moves by 0.2 %, so it is
-    measured there, not asserted here.)"""
+    the identified, the true and the nominal prior, and with the identified prior its σ_e is
+    within 1.2× of the true prior's and no worse than the nominal prior's (the table of
+    docs/identify.md: ``python tools/identify_rigs.py``)."""
     covered, total, rows = 0, 0, []
     for i, (plant, ext, sensors) in enumerate(draw_rigs()):
         run = dataclasses.replace(experiment, plant=plant, extensions=ext, sensors=sensors,
@@ -117,6 +117,8 @@ def test_targets_on_rigs_it_never_saw(experiment, tmp_path):
             assert result.success, (i, label, result.message)
             sigma[label] = result.metrics()["sigma_e"]
         rows.append(sigma)
+        assert sigma["identified"] <= 1.2 * sigma["true"], (i, sigma)
+        assert sigma["identified"] <= sigma["nominal"], (i, sigma)
     assert covered >= 0.9 * total, (covered, total, rows)
 
 
