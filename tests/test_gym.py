@@ -60,12 +60,14 @@ def run_pid(mode, scenario, seed=3):
     kind, params, state = pid.kernel(env.unwrapped._core.dt)
     controller = (kind, params, state.copy(), np.zeros(len(pid.signal_names)))
     states, total = [env.state], 0.0
-    while True:
+    for _ in range(env._core.samples):  # an episode that never ends fails, never hangs
         obs, reward, terminated, truncated, info = env.step(pid_action(mode, controller, obs))
         states.append(env.state)
         total += reward
         if terminated or truncated:
             break
+    else:
+        pytest.fail(f"the episode did not end within its {env._core.samples} samples")
     return np.array(states), terminated, truncated, info, total, env.episode
 
 
@@ -93,10 +95,8 @@ def test_a_scripted_pid_reproduces_the_closed_loop(mode, name):
 def test_a_lost_episode_terminates_and_pays_for_the_time_left():
     env = gym.make(ENV_ID, action_mode="forces", normalize_actions=False).unwrapped
     env.reset(seed=0)
-    steps = 0
-    while True:  # no thrust: the arm falls
+    for _ in range(env._core.samples):  # no thrust: the arm falls
         _, reward, terminated, truncated, info = env.step(np.zeros(2))
-        steps += 1
         if terminated or truncated:
             break
     assert terminated and not truncated
