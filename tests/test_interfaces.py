@@ -292,6 +292,13 @@ def test_facade_functions_have_real_signatures_and_the_old_calls_warn():
     with pytest.warns(DeprecationWarning, match="heli3dof.list_controllers"):
         assert heli3dof.controllers() == heli3dof.list_controllers()
     assert heli3dof.presets() == heli3dof.list_presets()
+    sweep_file = ROOT / "examples" / "sweep-montecarlo.toml"
+    with pytest.warns(DeprecationWarning, match="heli3dof.sweep_rows"):
+        old = heli3dof.sweep(sweep_file, runs=2)
+    new = heli3dof.sweep_rows(sweep_file, runs=2)
+    assert len(old) == 6  # 2 draws x 3 controllers
+    cols = ["run", "controller", "success", "sigma_e"]
+    assert old[cols].equals(new[cols])
 
 
 def test_facade_run_takes_dotted_paths_and_shortcuts(at_root):

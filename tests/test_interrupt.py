@@ -108,3 +108,46 @@ def test_reproduce_interrupted(tmp_path):
     rc, err = _interrupt(["reproduce", "--out", str(tmp_path / "r")], when=lambda _, t: t > 6)
     assert rc == INTERRUPTED
     assert _last_line(err) == "heli3dof: interrupted"
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    "command, advice",
+    [
+        (["compare", "nominal", "--controllers", "backstepping,rbf-adaptive",
+          "--set", "duration=600", "--out", "{out}"], ""),
+        (["animate", "nominal", "--set", "duration=120", "--quality", "high",
+          "--out", "{out}/a.gif"], ""),
+        (["study", "--out", "{out}"], ""),
+        (["tune", "pid", "--over", SWEEP, "--trials", "1000", "--runs", "20",
+          "--holdout-runs", "1", "--out", "{out}"],
+         "; rerun the same command to resume the study"),
+    ],
+    ids=["compare", "animate", "study", "tune"],
+)  # fmt: skip
+def test_long_commands_interrupted(tmp_path, command, advice):
+    # Each is still working 6 s in (imports and a warm cache take ~2 s): one line of its own
+    # after the progress output, 130.
+    out = tmp_path / "out"
+    args = [a.replace("{out}", str(out)) for a in command]
+    rc, err = _interrupt(args, when=lambda _, t: t > 6)
+    assert rc == INTERRUPTED, err
+    assert _last_line(err) == f"heli3dof: interrupted{advice}", err
+
+
+def test_python_m_exits_130_after_an_interrupt_inside_exec(tmp_path):
+    # CPython marks a KeyboardInterrupt that left an exec()'d string as unhandled, and
+    # `python -m` then dies by SIGINT (-2) however the interrupt was caught: a Ctrl-C while
+    # dataclasses or namedtuple build code during the imports exited so in 1 of 4 tries.
+    (tmp_path / "interrupted_main.py").write_text(
+        "import sys\n"
+        "from heli3dof import cli\n"
+        "def boom(argv, holder):\n"
+        "    exec('raise KeyboardInterrupt')\n"
+        "cli._main = boom\n"
+        "sys.exit(cli.main([]))\n"
+    )
+    proc = subprocess.run([sys.executable, "-m", "interrupted_main"], cwd=tmp_path,
+                          capture_output=True, text=True, timeout=60)  # fmt: skip
+    assert proc.returncode == INTERRUPTED, proc.stderr
+    assert proc.stderr.strip() == "heli3dof: interrupted"

@@ -304,9 +304,14 @@ class _Progress:
         if self.stream is None or percent == self.shown:
             return
         self.shown = percent
-        end = "\n" if done >= self.total else ""
-        print(f"\rheli3dof: {self.what} {self.total} frames {percent:3d} %", end=end,
+        print(f"\rheli3dof: {self.what} {self.total} frames {percent:3d} %", end="",
               file=self.stream, flush=True)  # fmt: skip
+
+    def close(self) -> None:
+        """End the line, also when the animation stops half-way (an error, Ctrl-C)."""
+        if self.stream is not None and self.shown >= 0:
+            print(file=self.stream, flush=True)
+            self.shown = -1
 
 
 def _gif(images, path: Path, fps: float, progress) -> None:
@@ -451,11 +456,14 @@ def animate(source, out=None, *, fps: float | None = None, speed: float = 1.0,
     images = frames(track, fps=fps, speed=speed, dpi=dpi, force_scale=force_scale)
     kind = out.suffix.lower()
     bar(0)
-    if kind == ".gif":
-        _gif(images, out, fps, bar)
-    elif kind == ".mp4":
-        _mp4(images, out, fps, bar)
-    else:
-        _html(images, out, fps, bar, track.title)
-    bar(n)
+    try:
+        if kind == ".gif":
+            _gif(images, out, fps, bar)
+        elif kind == ".mp4":
+            _mp4(images, out, fps, bar)
+        else:
+            _html(images, out, fps, bar, track.title)
+        bar(n)
+    finally:
+        bar.close()
     return out

@@ -398,14 +398,25 @@ def main(argv=None) -> int:
     130 interrupted)."""
     holder: list = []  # the parsed arguments, once there are some
     try:
-        return _main(argv, holder)
+        status = _main(argv, holder)
     except BaseException as exc:
         if not interrupted(exc):
             raise
         with contextlib.suppress(BaseException):
             advice = _interrupt_advice(holder[0]) if holder else ""
             print(f"heli3dof: interrupted{advice}", file=sys.stderr, flush=True)
-        return INTERRUPTED
+        status = INTERRUPTED
+    if status == INTERRUPTED:
+        _interrupt_handled()
+    return status
+
+
+def _interrupt_handled() -> None:
+    """Tell CPython that the Ctrl-C was handled. An interrupt that passed through ``exec`` or
+    ``eval`` (dataclasses, namedtuple, numpy and scipy run code so while importing) stays
+    marked unhandled however it was caught, and ``python -m heli3dof`` then dies by SIGINT
+    instead of exiting with 130; evaluating any code clears the mark."""
+    exec("")
 
 
 def _main(argv, holder: list) -> int:
