@@ -11,7 +11,9 @@ Run from the repository root (needs the ``tune`` extra)::
    runs (draws and scenarios built again, as a tuner without common random numbers would).
    Best of ``--repeat``, after a warm-up; wall and CPU time (this process's threads).
 2. Optuna's overhead: a CMA-ES study of ``--trials`` trials of pid over the Monte Carlo
-   sweep on SQLite (a fresh file; the first 2 trials, which import the sampler, untimed),
+   sweep on SQLite (a fresh file; ``--storage memory``: Optuna's in-memory storage, which
+   heli3dof tune does not offer, to show what the storage costs; the first 2 trials, which
+   import the sampler, untimed),
    wall time of the loop against the sum of the trials' objective evaluations; the rest
    (ask, tell, the sampler, SQLite, the trial records) is Optuna's.
 
@@ -76,7 +78,7 @@ def one_trial(runs: int, repeat: int) -> list[dict]:
     return rows
 
 
-def overhead(runs: int, trials: int) -> dict:
+def overhead(runs: int, trials: int, storage: str = "sqlite") -> dict:
     from heli3dof.sweep.spec import load
     from heli3dof.tune import study as st
     from heli3dof.tune.objective import Draws, tuning_spec
@@ -89,7 +91,8 @@ def overhead(runs: int, trials: int) -> dict:
         setup = st.Setup(
             name="pid", base=base, space=space_for(base), spec=tspec, objective="mean",
             sigma_c_weight=0.0, trials=trials, sampler="cmaes", seed=0, start="center",
-            storage=f"sqlite:///{Path(tmp) / 'study.db'}", study="bench", penalty=1.0,
+            storage=f"sqlite:///{Path(tmp) / 'study.db'}" if storage == "sqlite" else None,
+            study="bench", penalty=1.0,
         )  # fmt: skip
         sampler = st.per_trial_sampler("cmaes", 0)
         study = st.open_study(setup, st.storage_for(setup.storage), sampler, create=True)
@@ -112,11 +115,12 @@ def overhead(runs: int, trials: int) -> dict:
         wall, cpu = time.perf_counter() - t, time.process_time() - c
     share = 1.0 - sum(spent) / wall
     optuna_cpu = cpu - sum(spent_cpu)
-    log(f"study of {trials} trials x {runs} draws: {wall:.2f} s, objective {sum(spent):.2f} s, "
-        f"Optuna {100 * share:.1f} % of the wall time; CPU: objective {sum(spent_cpu):.2f} s, "
+    log(f"{storage} study of {trials} trials x {runs} draws: {wall:.2f} s, "
+        f"objective {sum(spent):.2f} s, Optuna {100 * share:.1f} % of the wall time; "
+        f"CPU: objective {sum(spent_cpu):.2f} s, "
         f"Optuna {optuna_cpu:.2f} s ({1000 * optuna_cpu / trials:.0f} ms per trial)")  # fmt: skip
-    return {"trials": trials, "runs": runs, "wall_s": wall, "objective_s": sum(spent),
-            "optuna_share": share, "objective_cpu_s": sum(spent_cpu),
+    return {"storage": storage, "trials": trials, "runs": runs, "wall_s": wall,
+            "objective_s": sum(spent), "optuna_share": share, "objective_cpu_s": sum(spent_cpu),
             "optuna_cpu_s": optuna_cpu}  # fmt: skip
 
 
@@ -125,11 +129,17 @@ def main(argv=None) -> int:
     ap.add_argument("--runs", type=int, default=200)
     ap.add_argument("--trials", type=int, default=30)
     ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument(
+        "--storage",
+        choices=("sqlite", "memory"),
+        default="sqlite",
+        help="the study's storage: SQLite as heli3dof tune, or Optuna's in-memory",
+    )
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args(argv)
     log(f"cores {os.cpu_count()}, load {os.getloadavg()[0]:.1f}")
     trials = one_trial(args.runs, args.repeat)
-    study = overhead(args.runs, args.trials)
+    study = overhead(args.runs, args.trials, args.storage)
     worst = max(r["trial_s"] for r in trials)
     verdict = {
         "one_trial_200_draws_le_0.5s": args.runs != 200 or worst <= 0.5,
@@ -137,7 +147,7 @@ def main(argv=None) -> int:
     }
     print(f"one trial of {args.runs} draws: worst {worst:.3f} s "
           f"({'PASS' if worst <= 0.5 else 'MISS'} vs 0.5 s for 200 draws)")  # fmt: skip
-    print(f"Optuna's share of a study: {100 * study['optuna_share']:.1f} % "
+    print(f"Optuna's share of a study ({args.storage}): {100 * study['optuna_share']:.1f} % "
           f"({'PASS' if verdict['optuna_le_10pct'] else 'MISS'} vs 10 %)")  # fmt: skip
     if args.json:
         print(json.dumps({"trials": trials, "study": study, "verdict": verdict,

@@ -567,3 +567,29 @@ def test_serial_batch_equals_the_parallel_batch():
     ]
     for field in ("status", "samples", "metrics", "x", "u", "signals"):
         np.testing.assert_array_equal(getattr(runs[0], field), getattr(runs[1], field))
+
+
+def test_reference_tables_are_sampled_once_within_their_memory_bound(monkeypatch):
+    # A tuner's trials run the same draws: each table is sampled once, read-only, and the
+    # least recently used is dropped once the tables exceed their bound.
+    from heli3dof.sim.engine import _ReferenceTables
+
+    calls = []
+    sample = Reference.sample
+    monkeypatch.setattr(Reference, "sample", lambda self, t: calls.append(self) or sample(self, t))
+    refs = [Reference(psi=(Steps(times=(0.0,), levels=(0.1 * k,)),)) for k in range(4)]
+    n, dt = 100, 0.01
+    tables = _ReferenceTables(max_bytes=3 * n * 6 * 8)  # room for three tables
+    first = tables.get(refs[0], n, dt)
+    assert not first.flags.writeable
+    np.testing.assert_array_equal(first, sample(refs[0], np.arange(n) * dt))
+    assert tables.get(dataclasses.replace(refs[0]), n, dt) is first and len(calls) == 1
+    for r in refs[1:]:  # the fourth drops the least recently used, refs[0]
+        tables.get(r, n, dt)
+    assert tables.bytes <= tables.max_bytes and len(calls) == 4
+    tables.get(refs[3], n, dt)
+    assert len(calls) == 4
+    tables.get(refs[0], n, dt)
+    assert calls[-1] == refs[0] and len(calls) == 5
+    tables.get(refs[0], n + 1, dt)  # another length is another table
+    assert len(calls) == 6

@@ -386,5 +386,6 @@ def test_bench_tune_figures_follow_from_its_times():
     for r in d["trials"]:
         assert r["runs"] == 4 and r["ratio"] == pytest.approx(r["sweep_chunk_s"] / r["trial_s"])
     s = d["study"]
+    assert s["storage"] == "sqlite"  # what heli3dof tune uses
     assert s["optuna_share"] == pytest.approx(1.0 - s["objective_s"] / s["wall_s"])
     assert d["verdict"]["optuna_le_10pct"] == (s["optuna_share"] <= 0.10)

@@ -12,8 +12,9 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import threading
+from collections import OrderedDict
 from dataclasses import dataclass
-from functools import lru_cache
 from typing import Any
 
 import numba
@@ -91,17 +92,41 @@ class Limits:
         return Status(status).describe(samples * dt, self.max_error, stop_time)
 
 
-@lru_cache(maxsize=32)
-def _cached_reference(reference: Reference, n: int, dt: float) -> np.ndarray:
-    table = reference.sample(np.arange(n) * dt)
-    table.flags.writeable = False
-    return table
+class _ReferenceTables:
+    """``reference.sample`` tables by (reference, n, dt), read-only, the least recently used
+    dropped past ``max_bytes``: a tuner's trials run the same draws again and again (a sweep
+    never repeats one, so its tables pass through)."""
+
+    def __init__(self, max_bytes: int):
+        self.max_bytes, self.bytes = max_bytes, 0
+        self.tables: OrderedDict[tuple, np.ndarray] = OrderedDict()
+        self.lock = threading.Lock()  # sweeps call the engine from several threads
+
+    def get(self, reference: Reference, n: int, dt: float) -> np.ndarray:
+        key = (reference, n, dt)  # TypeError: an unhashable reference
+        with self.lock:
+            table = self.tables.get(key)
+            if table is not None:
+                self.tables.move_to_end(key)
+                return table
+        table = reference.sample(np.arange(n) * dt)
+        table.flags.writeable = False
+        with self.lock:
+            if table.nbytes <= self.max_bytes and key not in self.tables:
+                self.tables[key] = table
+                self.bytes += table.nbytes
+                while self.bytes > self.max_bytes:
+                    self.bytes -= self.tables.popitem(last=False)[1].nbytes
+        return table
+
+
+_TABLES = _ReferenceTables(64 * 2**20)
 
 
 def _reference_table(reference: Reference, n: int, dt: float) -> np.ndarray:
-    """``reference.sample`` at the samples k·dt, k < n (memoised; a fresh copy)."""
+    """``reference.sample`` at the samples k·dt, k < n (memoised, read-only)."""
     try:
-        return _cached_reference(reference, n, dt).copy()
+        return _TABLES.get(reference, n, dt)
     except TypeError:  # an unhashable user reference: sample it every time
         return reference.sample(np.arange(n) * dt)
 
@@ -161,7 +186,7 @@ def simulate(
     prune_stale_caches()
     t = np.arange(n) * dt
     with np.errstate(all="ignore"):  # an overflow is refused by name just below
-        ref = _reference_table(reference, n, dt)
+        ref = _reference_table(reference, n, dt).copy()
     checks.reference_table(ref, reference)
     record = Record(
         np.zeros((n, 6)),
