@@ -774,6 +774,16 @@ def test_realistic_section_measures_degradation_and_each_effect(reproduced, text
     np.testing.assert_allclose(table["degradation"][ok], ratio, rtol=1e-9)
     for scenario, controller in zip(table["scenario"], table["controller"], strict=True):
         assert re.search(rf"^\| {scenario} \| {controller} \| ", part, re.M)
+    lost = table[~table["success"].astype(bool)]
+    assert len(lost), "realistic loses some runs (adaptive, pid, smc-boundary)"
+    for _, r in lost.iterrows():  # a lost run's σ_e covers only the seconds before the loss
+        row = table_rows(part, re.escape(r["scenario"]))
+        cells = next(c for c in row if c[1] == r["controller"])
+        assert cells[3].endswith(f"(partial: lost at {r['t_fail']:.3g} s)"), cells
+    for _, r in table[table["success"].astype(bool)].iterrows():
+        cells = next(c for c in table_rows(part, re.escape(r["scenario"]))
+                     if c[1] == r["controller"])  # fmt: skip
+        assert "partial" not in cells[3]
     effects = section(part, "Each effect of the `realistic` preset alone", "\n\n- ")
     for effect in ("friction", "rotor lag", "joint stops", "gyroscopic terms", "encoders",
                    "noise", "delay", "rates by difference", "rates by Kalman filter",

@@ -863,6 +863,21 @@ def test_replay_of_a_perfectly_timed_rig_run_shows_no_gap(tmp_path, capsys):
     assert (tmp_path / "realistic-adaptive-lab-replay.png").stat().st_size > 0
 
 
+def test_a_rig_record_animates_like_a_simulated_run(tmp_path, capsys):
+    # hil records a run as heli3dof run does: animate reads the rig's CSV and its summary.
+    from heli3dof.animation import Track
+    from heli3dof.rig.commands import save_run
+
+    scenario = lab(2.0)
+    save_run(run_hil(scenario, PlantRig(scenario)), scenario, tmp_path)
+    csv = tmp_path / "realistic-adaptive-lab.csv"
+    track = Track.from_csv(csv)
+    assert track.t[0] == 0.0 and track.t[-1] == pytest.approx(2.0)
+    gif = tmp_path / "rig.gif"
+    assert main(["animate", str(csv), "--out", str(gif), "--quality", "draft"]) == 0
+    assert gif.stat().st_size > 0 and "Traceback" not in capsys.readouterr().err
+
+
 def test_replay_needs_a_folder_with_one_rig_run(tmp_path, capsys):
     assert main(["replay", str(tmp_path / "nothing")]) == 2
     assert "is not a folder" in capsys.readouterr().err
