@@ -383,3 +383,20 @@ def test_ten_percent_on_each_gain_keeps_control_and_the_lqr_bound(key, index):
             m = result.metrics(run.events())
             assert m["sigma_e"] <= LQR_SIGMA[preset], (preset, key)
             assert m["control_variation"] <= 2.0 * LQR_VARIATION[preset], (preset, key)
+
+
+def test_a_top_heavy_prior_keeps_the_thrust_floor_off(tmp_path):
+    # A rig whose body outweighs its counterweight has a negative hover thrust −G/L_a: the
+    # floor "off" (−inf · the hover thrust) once became +inf, so v1 was inf from the start.
+    plant = dataclasses.replace(PRESETS["quanser-nominal"].plant, M_h=1.55, L_a=0.70)
+    prior = tmp_path / "rig.toml"
+    prior.write_text("[plant]\n" + "".join(f"{f.name} = {getattr(plant, f.name)!r}\n"
+                                           for f in dataclasses.fields(plant)))  # fmt: skip
+    c = make_controller("adaptive-lab-quanser", prior=str(prior))
+    assert c.nominal.hover_thrust < 0
+    assert c.kernel(0.01)[1][PARAMS.at("min_v1")] == -math.inf
+    rig = dataclasses.replace(PRESETS["quanser-nominal"], plant=c.nominal, controller=c)
+    result = rig.run()
+    assert result.success and np.isfinite(result.signals["v1"]).all(), result.message
+    floor = dataclasses.replace(c, min_v1_fraction=0.5)  # on: half the (negative) hover thrust
+    assert floor.kernel(0.01)[1][PARAMS.at("min_v1")] == 0.5 * c.nominal.hover_thrust

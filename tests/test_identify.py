@@ -297,3 +297,30 @@ def test_cli_writes_the_plant_file_and_json(tmp_path, short_record, capsys):
                                rtol=1e-12)  # fmt: skip
     assert prior.delay == 0 and (out / "identify.png").stat().st_size > 0
     assert math.isfinite(doc["seconds"])
+
+
+@pytest.mark.slow
+def test_the_documented_loop_from_the_command_line(tmp_path, capsys):
+    # docs/identify.md's loop on a rig unlike the preset (heavier body, longer arm): excite
+    # -> run -> identify -> adaptive-lab with the fitted prior, every step through `main`.
+    rig = tmp_path / "rig.toml"
+    rig.write_text('base = "quanser-nominal"\nname = "my-rig"\n[plant]\nM_h = 1.55\nL_a = 0.70\n')
+    exp, run_dir, ident = tmp_path / "exp.toml", tmp_path / "run", tmp_path / "id"
+    assert main(["excite", str(rig), "--seed", "1", "--out", str(exp)]) == 0
+    assert main(["run", str(exp), "--out", str(run_dir)]) == 0
+    (record,) = run_dir.glob("*.csv")
+    capsys.readouterr()
+    assert main(["identify", str(record), "--out", str(ident), "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    plant = load(rig).plant
+    lumped = [doc["parameters"][k]["estimate"] for k in ("P_eps_J", "P_eps_G", "P_psi", "P_theta")]
+    np.testing.assert_allclose(lumped, plant.regressor_params(), rtol=0.03)
+    assert min(doc["fit_holdout"].values()) >= 90.0
+    sigma = {}
+    for label, extra in (("identified", ["--set", f"controller.prior={ident / 'plant.toml'}"]),
+                         ("nominal", [])):  # fmt: skip
+        code = main(["run", str(rig), "--controller", "adaptive-lab-quanser", *extra, "--json"])
+        out = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+        assert code == 0 and out["success"], (label, out["message"])
+        sigma[label] = out["sigma_e"]
+    assert sigma["identified"] <= sigma["nominal"], sigma

@@ -431,6 +431,13 @@ class AdaptiveLabController(AutopilotController):
         return {"K": k, "gamma": gamma, "p_min": np.minimum(a, b), "p_max": np.maximum(a, b),
                 "p_hat0": np.array(self.p_hat0) * p0}  # fmt: skip
 
+    def thrust_floor(self, hover_thrust: float) -> float:
+        """The floor of v1 [N]: ``min_v1_fraction`` of the prior's hover thrust; −inf when the
+        fraction is (off, whatever the sign of a top-heavy prior's hover thrust)."""
+        if self.min_v1_fraction == -math.inf:
+            return -math.inf
+        return self.min_v1_fraction * hover_thrust
+
     def kernel(self, dt: float) -> tuple[int, np.ndarray, np.ndarray]:
         prior, (lo, hi) = self.nominal, self.forces()
         g = self.absolute_gains()
@@ -444,7 +451,7 @@ class AdaptiveLabController(AutopilotController):
         params = PARAMS.pack(
             **self.autopilot_fields(dt), eta=self.eta, K=g["K"], gamma=g["gamma"],
             p_min=g["p_min"], p_max=g["p_max"],
-            min_v1=self.min_v1_fraction * prior.hover_thrust,
+            min_v1=self.thrust_floor(prior.hover_thrust),
             feedforward_decay=math.exp(-self.feedforward_bandwidth * dt),
             feedforward_rate_limit=self.feedforward_rate_limit,
             pause=float(self.pause_when_saturated),
