@@ -10,6 +10,7 @@ run).
 
 from __future__ import annotations
 
+import contextlib
 import copy
 import math
 
@@ -291,3 +292,54 @@ def test_a_controller_name_makes_a_controller_or_is_a_config_error(name, gains):
     except ConfigError:
         return
     check_controller(controller)
+
+
+@settings(max_examples=150, deadline=None)
+@given(st.floats(min_value=0.0, max_value=1e9),  # a track's span (its times are checked)
+       st.one_of(hostile_number, anything), st.one_of(hostile_number, anything),
+       st.one_of(st.integers(-10, 10**6), anything))  # fmt: skip
+def test_animation_options_give_a_bounded_frame_count_or_a_config_error(duration, fps, speed,
+                                                                        dpi):  # fmt: skip
+    from heli3dof.animation import MAX_FRAMES, check_options
+
+    try:
+        frames = check_options(duration, fps, speed, dpi)
+    except ConfigError:
+        return
+    assert isinstance(frames, int) and 1 <= frames <= MAX_FRAMES
+
+
+GYM_OPTIONS = ["scenario", "controller", "reward_weights", "loss_penalty", "randomize",
+               "action_mode", "normalize_actions", "bogus"]  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def gym_env():
+    pytest.importorskip("gymnasium")
+    import dataclasses
+
+    from heli3dof.gym import TrackingEnv
+    from heli3dof.scenario import preset
+
+    return TrackingEnv(scenario=dataclasses.replace(preset("nominal"), duration=0.2))
+
+
+@settings(max_examples=60, deadline=None,
+          suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
+@given(st.one_of(anything, st.dictionaries(st.sampled_from(GYM_OPTIONS), anything, max_size=2)),
+       st.one_of(hostile_number, anything, st.lists(hostile_number, min_size=3, max_size=3)))
+@pytest.mark.filterwarnings("ignore::heli3dof.errors.Heli3dofWarning")
+def test_a_gym_reset_or_step_works_or_is_refused_and_the_env_stays_usable(gym_env, options,
+                                                                          action):  # fmt: skip
+    import numpy as np
+
+    env = gym_env
+    with contextlib.suppress(ConfigError):
+        env.reset(seed=0, options=options)
+    obs, _ = env.reset(seed=0)  # a refused reset changed nothing
+    assert obs in env.observation_space
+    try:
+        obs, reward, terminated, truncated, info = env.step(action)
+    except (ConfigError, ValueError, TypeError):
+        obs, reward, *_ = env.step(np.zeros(env.action_space.shape))
+    assert np.isfinite(obs).all() and np.isfinite(reward), (options, action)

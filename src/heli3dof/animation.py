@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import json
 import math
+import numbers
 import os
 import shutil
 from dataclasses import dataclass
@@ -156,10 +157,12 @@ FIG_SIZE = (10.0, 5.0)
 def check_options(duration: float, fps: float, speed: float, dpi) -> int:
     """The number of frames of an animation of ``duration`` [s], after checking ``fps``,
     ``speed`` and ``dpi`` (ConfigError naming the option and what is valid)."""
-    fps, speed = float(fps), float(speed)
     for name, value in (("fps", fps), ("speed", speed)):
-        if not (math.isfinite(value) and value > 0):
-            raise ConfigError(f"--{name} must be a finite number > 0, got {value:g}")
+        real = isinstance(value, numbers.Real) and not isinstance(value, bool)
+        if not (real and math.isfinite(value) and value > 0):
+            shown = f"{value:g}" if real else repr(value)
+            raise ConfigError(f"--{name} must be a finite number > 0, got {shown}")
+    fps, speed = float(fps), float(speed)
     if isinstance(dpi, bool) or not isinstance(dpi, int | np.integer) or not (
             DPI_RANGE[0] <= dpi <= DPI_RANGE[1]):  # fmt: skip
         raise ConfigError(f"--dpi must be an integer in {DPI_RANGE[0]}..{DPI_RANGE[1]}, "
