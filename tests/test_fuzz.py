@@ -324,10 +324,15 @@ def gym_env():
     return TrackingEnv(scenario=dataclasses.replace(preset("nominal"), duration=0.2))
 
 
-@settings(max_examples=60, deadline=None,
-          suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
-@given(st.one_of(anything, st.dictionaries(st.sampled_from(GYM_OPTIONS), anything, max_size=2)),
-       st.one_of(hostile_number, anything, st.lists(hostile_number, min_size=3, max_size=3)))
+@settings(
+    max_examples=60,
+    deadline=None,
+    suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture],
+)
+@given(
+    st.one_of(anything, st.dictionaries(st.sampled_from(GYM_OPTIONS), anything, max_size=2)),
+    st.one_of(hostile_number, anything, st.lists(hostile_number, min_size=3, max_size=3)),
+)
 @pytest.mark.filterwarnings("ignore::heli3dof.errors.Heli3dofWarning")
 def test_a_gym_reset_or_step_works_or_is_refused_and_the_env_stays_usable(gym_env, options,
                                                                           action):  # fmt: skip
