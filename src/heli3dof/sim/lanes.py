@@ -323,9 +323,10 @@ def _make_batch(kind: int, extended: bool):
     def batch(tables, timing, n_sig, series, chunks):
         status, samples, metrics = kernels._batch_results(tables.plants.shape[0])
         chunks = max(1, min((tables.plants.shape[0] + LANES - 1) // LANES, chunks))
-        for c in prange(chunks):
-            blocks(kind, extended, c, chunks, tables, timing, n_sig, series, status, samples,
-                   metrics)  # fmt: skip
+        for c in prange(chunks):  # the index as int64: one signature of the block loop for
+            # the typing pass (a range's int64) and the parallel loop (an unsigned index)
+            blocks(kind, extended, np.int64(c), chunks, tables, timing, n_sig, series, status,
+                   samples, metrics)  # fmt: skip
         return status, samples, metrics
 
     @njit(cache=True)
