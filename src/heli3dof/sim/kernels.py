@@ -486,9 +486,9 @@ def _make_batch(kind: int, extended: bool):
         holds (N, n, ·) arrays to keep the series, or (0, 0, 0) ones to drop them."""
         status, samples, metrics = _batch_results(tables.plants.shape[0])
         chunks = min(tables.plants.shape[0], chunks)
-        for c in prange(chunks):
-            _run_runs(kind, extended, c, chunks, tables, timing, n_sig, series, status,
-                      samples, metrics)  # fmt: skip
+        for c in prange(chunks):  # the index as int64: one signature of _run_runs (lanes.py)
+            _run_runs(kind, extended, np.int64(c), chunks, tables, timing, n_sig, series,
+                      status, samples, metrics)  # fmt: skip
         return status, samples, metrics
 
     @njit(cache=True)
