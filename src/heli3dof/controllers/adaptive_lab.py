@@ -432,8 +432,8 @@ class AdaptiveLabController(AutopilotController):
                 "p_hat0": np.array(self.p_hat0) * p0}  # fmt: skip
 
     def thrust_floor(self, hover_thrust: float) -> float:
-        """The floor of v1 [N]: ``min_v1_fraction`` of the prior's hover thrust; −inf when the
-        fraction is (off, whatever the sign of a top-heavy prior's hover thrust)."""
+        """The floor of v1 [N]: ``min_v1_fraction`` of the prior's hover thrust, −inf while the
+        fraction is −inf (off), also for a prior whose hover thrust is negative."""
         if self.min_v1_fraction == -math.inf:
             return -math.inf
         return self.min_v1_fraction * hover_thrust
