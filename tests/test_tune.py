@@ -322,9 +322,10 @@ def test_sigkill_mid_trial_then_resume_runs_every_trial_once(sweep_file, tmp_pat
     """A study killed mid-trial and rerun ends with every trial complete once, and (seeded
     sampler, one worker) with the same trials and best as an uninterrupted study."""
     env = os.environ | {"PYTHONPATH": SRC}
-    args = ["tune", "pid", "--over", str(sweep_file), "--trials", "7", "--runs", "24",
+    # trials of 400 runs: long enough (≈ 0.1 s) that the poll below sees one mid-trial
+    args = ["tune", "pid", "--over", str(sweep_file), "--trials", "7", "--runs", "400",
             "--holdout-runs", "0", "--seed", "5", "--quiet", "--json",
-            "--set", "duration=6"]  # fmt: skip
+            "--set", "duration=10"]  # fmt: skip
 
     def run(out: Path):
         cmd = [sys.executable, "-m", "heli3dof.cli", *args, "--out", str(out)]
