@@ -1,9 +1,11 @@
 """The compile notice's measured estimate and the Ctrl-C guard of compiled calls."""
 
+import contextlib
 import os
 import signal
 
 import pytest
+from numba.core import event
 
 from heli3dof import compiling
 
@@ -63,10 +65,79 @@ def test_a_sigint_while_numba_compiles_interrupts_at_once(monkeypatch):
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
 
 
+def _fresh_kernel():
+    """A function numba has not compiled yet (each call: a new one)."""
+    import numba
+
+    return numba.njit(lambda x: x + 1)
+
+
 def test_a_held_sigint_stops_the_next_compile_before_it_starts():
     # Held while no compile runs (the kernel's cache load, its run), it must not wait for a
     # minute-long compile that starts afterwards.
+    kernel = _fresh_kernel()
     with pytest.raises(KeyboardInterrupt), compiling.deferred_interrupt():
         os.kill(os.getpid(), signal.SIGINT)
-        compiling._TRACKER.on_start(type("Event", (), {"data": {}})())
+        kernel(1)
     assert compiling._TRACKER.depth == 0 and not compiling._PENDING
+    assert kernel.signatures == []  # it did not compile
+    assert kernel(1) == 2  # and compiles on the next call
+
+
+def _ctrl_c_in_a_finaliser():
+    """A Ctrl-C that lands in a finaliser: Python only reports the KeyboardInterrupt
+    ("Exception ignored in ...") and goes on, as with SQLAlchemy's or llvmlite's."""
+
+    class Finalised:
+        def __del__(self):
+            os.kill(os.getpid(), signal.SIGINT)
+
+    Finalised()
+
+
+class _SwallowedInCompile(event.Listener):
+    def on_start(self, ev):
+        _ctrl_c_in_a_finaliser()
+
+    def on_end(self, ev):
+        pass
+
+
+swallowed = pytest.mark.filterwarnings("ignore::pytest.PytestUnraisableExceptionWarning")
+
+
+@swallowed
+@pytest.mark.parametrize("guarded", [False, True], ids=["plain", "deferred"])
+def test_a_ctrl_c_swallowed_in_a_compile_is_raised_when_the_compile_ends(guarded):
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    kernel, listener = _fresh_kernel(), _SwallowedInCompile()
+    event.register("numba:compile", listener)
+    try:
+        guard = compiling.deferred_interrupt() if guarded else contextlib.nullcontext()
+        with pytest.raises(KeyboardInterrupt), compiling.keep_interrupts(), guard:
+            kernel(1)
+    finally:
+        event.unregister("numba:compile", listener)
+    assert compiling._TRACKER.depth == 0 and not compiling._SWALLOWED
+    assert kernel(1) == 2  # nothing left over stops the next call
+
+
+@swallowed
+def test_a_ctrl_c_swallowed_between_compiled_calls_is_raised_at_the_next_one():
+    kernel = _fresh_kernel()
+    kernel(1)
+    reached = []
+    with compiling.keep_interrupts():
+        _ctrl_c_in_a_finaliser()
+        reached.append("swallowed")  # Python went on
+        with pytest.raises(KeyboardInterrupt), compiling.deferred_interrupt():
+            reached.append("inside")
+        _ctrl_c_in_a_finaliser()
+        with pytest.raises(KeyboardInterrupt):
+            compiling.raise_swallowed()
+        compiling.raise_swallowed()  # once only
+    assert reached == ["swallowed"]
+    _ctrl_c_in_a_finaliser()  # outside keep_interrupts: only reported, as Python does
+    with compiling.deferred_interrupt():
+        reached.append("outside")
+    assert reached == ["swallowed", "outside"]

@@ -99,7 +99,7 @@ def test_interrupted_while_compiling(tmp_path):
     env = {"HELI3DOF_CACHE_DIR": str(tmp_path / "cache")}
     rc, err = _interrupt(["run", "nominal"], env=env, timeout=30,
                          when=lambda e, t: "compiling" in e and t > 2)  # fmt: skip
-    assert rc == INTERRUPTED
+    assert rc == INTERRUPTED, err
     assert _last_line(err) == "heli3dof: interrupted"
 
 
@@ -151,3 +151,22 @@ def test_python_m_exits_130_after_an_interrupt_inside_exec(tmp_path):
                           capture_output=True, text=True, timeout=60)  # fmt: skip
     assert proc.returncode == INTERRUPTED, proc.stderr
     assert proc.stderr.strip() == "heli3dof: interrupted"
+
+
+@pytest.mark.filterwarnings("ignore::pytest.PytestUnraisableExceptionWarning")
+def test_a_ctrl_c_python_swallowed_still_ends_the_command(monkeypatch, capsys):
+    # A Ctrl-C that lands in a finaliser (SQLAlchemy's, between two trials of `tune`) is
+    # only reported by Python: 1 of 6 interrupted tunes ran all 1000 trials and exited 0.
+    from test_compiling import _ctrl_c_in_a_finaliser
+
+    from heli3dof import cli
+
+    def command(args):
+        _ctrl_c_in_a_finaliser()
+        print("finished")
+        return 0
+
+    monkeypatch.setattr(cli, "_run", command)
+    assert cli.main(["run", "nominal"]) == INTERRUPTED
+    out, err = capsys.readouterr()
+    assert out == "finished\n" and err.strip().splitlines()[-1] == "heli3dof: interrupted"

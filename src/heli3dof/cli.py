@@ -354,14 +354,19 @@ def _warn(message, category, filename, lineno, file=None, line=None) -> None:
     print(f"heli3dof: warning: {message}", file=sys.stderr)
 
 
-def _compile_notice(args):
-    """The line on stderr when numba compiles a kernel (``compiling.compile_notice``);
-    ``list`` simulates nothing and does not import numba."""
+@contextlib.contextmanager
+def _compile_guards(args):
+    """The line on stderr when numba compiles a kernel (``compiling.compile_notice``) and no
+    Ctrl-C lost (``compiling.keep_interrupts``: one Python swallowed is raised again at the
+    next compile or compiled call, or by the check it yields, called when the command
+    returns); ``list`` simulates nothing and does not import numba."""
     if args.command == "list":
-        return contextlib.nullcontext()
-    from .compiling import compile_notice
+        yield lambda: None
+        return
+    from .compiling import compile_notice, keep_interrupts, raise_swallowed
 
-    return compile_notice(sys.stderr)
+    with compile_notice(sys.stderr), keep_interrupts():
+        yield raise_swallowed
 
 
 #: The exit status of a command stopped by Ctrl-C (128 + SIGINT, as a shell reports it).
@@ -430,8 +435,11 @@ def _main(argv, holder: list) -> int:
         with warnings.catch_warnings():
             warnings.simplefilter("once", Heli3dofWarning)
             warnings.showwarning = _warn
-            with budget_of(_budget(args)), _compile_notice(args):
-                return args.func(args)
+            with budget_of(_budget(args)), _compile_guards(args) as raise_swallowed:
+                status = args.func(args)
+                if status != INTERRUPTED:
+                    raise_swallowed()
+            return status
     except (Heli3dofError, OSError) as exc:
         if interrupted(exc):
             raise

@@ -20,6 +20,7 @@ is on in the command line and in the Python API (the gym's first compile too);
 ``deferred_interrupt()`` around the call holds a SIGINT until the kernel returns and raises
 ``KeyboardInterrupt`` then; during a compile (pure Python) it interrupts at once, and a held
 one stops the next compile before it starts (a cold batch compile takes a minute).
+``keep_interrupts()`` around a command raises again a Ctrl-C that Python swallowed.
 """
 
 from __future__ import annotations
@@ -73,14 +74,16 @@ class _Tracker(event.Listener):
         self.announced: set[str] = set()
 
     def on_start(self, ev) -> None:
-        if _PENDING and threading.current_thread() is threading.main_thread():
-            _PENDING.clear()  # a Ctrl-C held by deferred_interrupt: do not start a compile
-            raise KeyboardInterrupt
-        self.depth += 1
+        self.depth += 1  # first: numba calls on_end even when on_start raises
         func = getattr(ev.data.get("dispatcher"), "py_func", None)
         family = _family(func) if self.depth == 1 else None
         key = f"{family}:{getattr(func, '__qualname__', '')}" if family else ""
         self.started.append((family, key, time.perf_counter()))
+        if threading.current_thread() is threading.main_thread():
+            if _PENDING:
+                _PENDING.clear()  # a Ctrl-C held by deferred_interrupt: no compile starts
+                raise KeyboardInterrupt
+            raise_swallowed()
         if family and _enabled() and family not in self.announced:
             self.announced.add(family)
             with contextlib.suppress(Exception):
@@ -89,11 +92,14 @@ class _Tracker(event.Listener):
 
     def on_end(self, ev) -> None:
         self.depth = max(0, self.depth - 1)
-        if not self.started:
-            return
-        family, key, t0 = self.started.pop()
-        if family and ev.data.get("exc_info") in (None, (None, None, None)):
-            _store(key, time.perf_counter() - t0)
+        # (numba 0.68's Event.is_failed is inverted: the exception itself is read)
+        exc = (getattr(ev, "_exc_details", None) or (None, None))[1]
+        if self.started:
+            family, key, t0 = self.started.pop()
+            if family and exc is None:
+                _store(key, time.perf_counter() - t0)
+        if exc is None and not self.depth and threading.current_thread() is threading.main_thread():
+            raise_swallowed()
 
 
 def _enabled() -> bool:
@@ -156,6 +162,42 @@ def notice(family: str, key: str = "") -> str:
 
 #: SIGINTs held by ``deferred_interrupt`` (main thread only).
 _PENDING: list[int] = []
+#: KeyboardInterrupts Python swallowed inside ``keep_interrupts`` (main thread only).
+_SWALLOWED: list[bool] = []
+
+
+@contextlib.contextmanager
+def keep_interrupts():
+    """Around a command: a Ctrl-C whose ``KeyboardInterrupt`` Python swallowed (raised inside
+    a finaliser, a weakref or ctypes callback, e.g. SQLAlchemy's or llvmlite's, Python only
+    reports it: "Exception ignored in ...") is raised again at the next checkpoint: a
+    compile's start or end, a compiled call's start or end (``deferred_interrupt``),
+    ``raise_swallowed()``."""
+    previous = sys.unraisablehook
+
+    def hook(unraisable):
+        if isinstance(unraisable.exc_value, KeyboardInterrupt):
+            _SWALLOWED.append(True)  # raised again, so not reported
+        else:
+            previous(unraisable)
+
+    _SWALLOWED.clear()
+    sys.unraisablehook = hook
+    try:
+        yield
+    finally:
+        sys.unraisablehook = previous
+        _SWALLOWED.clear()
+
+
+def raise_swallowed() -> None:
+    """Raise ``KeyboardInterrupt`` if Python swallowed one since the last call
+    (``keep_interrupts``)."""
+    if _SWALLOWED and threading.current_thread() is threading.main_thread():
+        _SWALLOWED.clear()
+        raise KeyboardInterrupt
+
+
 _TRACKER = _Tracker()
 event.register("numba:compile", _TRACKER)
 
@@ -190,6 +232,7 @@ def deferred_interrupt():
             raise KeyboardInterrupt
         _PENDING.append(signum)  # raised when the block ends, or when a compile would start
 
+    raise_swallowed()
     _PENDING.clear()
     signal.signal(signal.SIGINT, hold)
     try:
@@ -199,6 +242,15 @@ def deferred_interrupt():
     if _PENDING:
         _PENDING.clear()
         raise KeyboardInterrupt
+    raise_swallowed()
 
 
-__all__ = ["compile_notice", "compiling", "deferred_interrupt", "estimate", "measured_times"]
+__all__ = [
+    "compile_notice",
+    "compiling",
+    "deferred_interrupt",
+    "estimate",
+    "keep_interrupts",
+    "measured_times",
+    "raise_swallowed",
+]
