@@ -141,3 +141,15 @@ def test_a_ctrl_c_swallowed_between_compiled_calls_is_raised_at_the_next_one():
     with compiling.deferred_interrupt():
         reached.append("outside")
     assert reached == ["swallowed", "outside"]
+
+
+@swallowed
+def test_a_failure_after_a_swallowed_ctrl_c_is_the_interrupt():
+    # A Ctrl-C in llvmlite's object-cache callback loses the compiled object, and numba's
+    # cache then fails: "RuntimeError: no compiled object yet for <Library ...>".
+    with pytest.raises(KeyboardInterrupt) as caught, compiling.keep_interrupts():
+        _ctrl_c_in_a_finaliser()
+        raise RuntimeError("no compiled object yet")
+    assert isinstance(caught.value.__cause__, RuntimeError)
+    with pytest.raises(RuntimeError), compiling.keep_interrupts():
+        raise RuntimeError("a failure of its own")

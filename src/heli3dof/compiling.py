@@ -172,7 +172,8 @@ def keep_interrupts():
     a finaliser, a weakref or ctypes callback, e.g. SQLAlchemy's or llvmlite's, Python only
     reports it: "Exception ignored in ...") is raised again at the next checkpoint: a
     compile's start or end, a compiled call's start or end (``deferred_interrupt``),
-    ``raise_swallowed()``."""
+    ``raise_swallowed()``; an exception that follows a swallowed one becomes the
+    ``KeyboardInterrupt`` it is the consequence of."""
     previous = sys.unraisablehook
 
     def hook(unraisable):
@@ -185,6 +186,10 @@ def keep_interrupts():
     sys.unraisablehook = hook
     try:
         yield
+    except Exception as exc:
+        if _SWALLOWED:  # its consequence: llvmlite's lost object makes numba's cache fail
+            raise KeyboardInterrupt from exc
+        raise
     finally:
         sys.unraisablehook = previous
         _SWALLOWED.clear()
