@@ -175,6 +175,19 @@ def test_episode_draws_are_the_generators_uint64_words():
         assert env.episode.seed == int(words[0] >> np.uint64(1))
 
 
+def test_an_episode_without_randomisation_is_the_base_with_its_seed():
+    from heli3dof.gym.core import _with_seed
+    from heli3dof.scenario import PRESETS, Scenario
+
+    env = TrackingEnv(scenario="realistic")
+    env.reset(seed=3)
+    assert env.episode == dataclasses.replace(env.unwrapped._core.base, seed=env.episode.seed)
+    assert not hasattr(Scenario, "__post_init__")  # what _with_seed skips
+    for base in PRESETS.values():
+        assert _with_seed(base, 12345) == dataclasses.replace(base, seed=12345)
+        assert hash(_with_seed(base, 7)) == hash(dataclasses.replace(base, seed=7))
+
+
 @pytest.mark.parametrize("parallel", [False, True])
 @pytest.mark.parametrize(("scenario", "randomize", "N"),
                          [(SHORT, RANDOMIZE, 4), (NOMINAL_SHORT, MIXED, 19)])  # fmt: skip

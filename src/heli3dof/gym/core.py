@@ -181,6 +181,16 @@ def _check_run(scenario: Scenario, n: int) -> None:
 ESTIMATOR_SIZE = ESTIMATOR.size
 
 
+def _with_seed(base: Scenario, seed: int) -> Scenario:
+    """``dataclasses.replace(base, seed=seed)`` in 0.8 µs instead of 5 µs (an episode is drawn
+    every ≈ 50 env-steps): the fields copied, the seed set; ``Scenario`` has no
+    ``__post_init__`` to rerun (a test checks both agree)."""
+    episode = object.__new__(Scenario)
+    episode.__dict__.update(base.__dict__)
+    object.__setattr__(episode, "seed", seed)
+    return episode
+
+
 def check_reset(seed, options, num_envs: int | None = None) -> None:
     """``reset``'s arguments: ``seed`` None or an integer >= 0 (a vector environment: or one
     per environment), ``options`` None or a dict."""
@@ -423,7 +433,7 @@ class Core:
             words = rng.bit_generator.random_raw(1 + m)
             seed = int(words[0] >> np.uint64(1))
             if not m:
-                episode = dataclasses.replace(self.base, seed=seed)
+                episode = _with_seed(self.base, seed)
                 break
             uniforms = ((words[1:] >> np.uint64(11)).astype(np.float64) + 0.5) * 2.0**-53
             items = []
