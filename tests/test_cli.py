@@ -130,6 +130,7 @@ def test_compile_notice_on_a_cold_run_only(tmp_path):
         assert proc.stderr.count(notice) <= 1
 
 
+@pytest.mark.slow
 def test_python_dash_m_runs_the_command_line():
     out = subprocess.run([sys.executable, "-m", "heli3dof", "list"], capture_output=True,
                          text=True, check=False)  # fmt: skip

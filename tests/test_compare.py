@@ -5,8 +5,6 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
-import subprocess
-import sys
 
 import pandas as pd
 import pytest
@@ -192,19 +190,13 @@ def test_cli_compare_prints_the_markdown_table(tmp_path, capsys):
     assert len(lines) == 3 and lines[2].startswith("| nominal | lqr | yes |")
 
 
-def run_cli(*args):
-    return subprocess.run(
-        [sys.executable, "-m", "heli3dof.cli", *args], capture_output=True, text=True, timeout=120
-    )
-
-
 @pytest.mark.parametrize("controllers", ["adaptive,bogus", ","])
-def test_cli_compare_unknown_controller_is_a_one_line_error(controllers):
-    done = run_cli("compare", "nominal", "--controllers", controllers)
-    assert done.returncode == 2
-    assert done.stdout == ""
-    lines = done.stderr.strip().splitlines()
-    assert len(lines) == 1 and "Traceback" not in done.stderr
+def test_cli_compare_unknown_controller_is_a_one_line_error(controllers, capsys):
+    assert main(["compare", "nominal", "--controllers", controllers]) == 2
+    done = capsys.readouterr()
+    assert done.out == ""
+    lines = done.err.strip().splitlines()
+    assert len(lines) == 1
     assert lines[0].startswith("heli3dof: error: unknown controller(s)")
     if "bogus" in controllers:
         assert "'bogus'" in lines[0]

@@ -1,9 +1,6 @@
 """One name per option: the old spellings are refused wherever a user gives controller
 options (make_controller, scenario files, --set, sweep variables), naming the new one."""
 
-import subprocess
-import sys
-
 import pytest
 
 from heli3dof.controllers import make_controller
@@ -71,14 +68,12 @@ def test_an_old_name_the_controller_never_had_is_an_unknown_gain():
         assert any(renamed(cls, old) == new for cls, _ in CONTROLLERS.values()), old
 
 
-def test_the_cli_refuses_an_old_name_in_one_line():
-    out = subprocess.run(
-        [sys.executable, "-m", "heli3dof", "run", "nominal", "--controller", "adaptive-lab",
-         "--set", "controller.min_thrust=0.1"],
-        capture_output=True, text=True, timeout=120,
-    )  # fmt: skip
-    assert out.returncode == 2
-    assert out.stderr == (
+def test_the_cli_refuses_an_old_name_in_one_line(capsys):
+    from heli3dof.cli import main
+
+    argv = ["run", "nominal", "--controller", "adaptive-lab", "--set", "controller.min_thrust=0.1"]
+    assert main(argv) == 2
+    assert capsys.readouterr().err == (
         "heli3dof: error: --set 'controller.min_thrust': option 'min_thrust' was renamed to "
         "'min_v1_fraction'\n"
     )

@@ -391,18 +391,14 @@ def test_every_preset_and_controller_exports_and_reads_back(name):
         assert dataclasses.replace(back, figure=s.figure) == s, (name, controller)
 
 
-def test_cli_errors_are_one_line_with_exit_2(tmp_path):
+def test_cli_errors_are_one_line_with_exit_2(tmp_path, capsys):
     bad = tmp_path / "bad.toml"
     bad.write_text(
         'base = "nominal"\nseed = 1\nruns = 2\n[vary]\n"plant.Mh" = { uniform = [1, 2] }\n'
     )
-    proc = subprocess.run(
-        [sys.executable, "-m", "heli3dof.cli", "sweep", str(bad)],
-        capture_output=True, text=True, timeout=300,
-    )  # fmt: skip
-    assert proc.returncode == 2
-    assert proc.stderr.count("\n") == 1 and "Traceback" not in proc.stderr
-    assert "unknown field 'Mh' of plant; valid:" in proc.stderr
+    assert main(["sweep", str(bad)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "unknown field 'Mh' of plant; valid:" in err
     assert main(["sweep", str(tmp_path / "nope.toml")]) == 2
     assert main(["sweep", str(bad), "--export-run", "0", "--controller", "pid"]) == 2
 

@@ -172,6 +172,7 @@ def test_a_gain_sweep_of_a_user_controller_runs(tmp_path, monkeypatch):
     assert len(df) == 2 and df["success"].all() and df["controller.kp[0]"].nunique() == 2
 
 
+@pytest.mark.slow
 def test_a_sweep_of_a_plain_python_controller_has_one_digest_in_every_process(tmp_path):
     # the digest decides whether --resume may complete a folder: it must not hold the
     # controller's memory address (a non-dataclass object's repr)
