@@ -153,3 +153,13 @@ def test_a_failure_after_a_swallowed_ctrl_c_is_the_interrupt():
     assert isinstance(caught.value.__cause__, RuntimeError)
     with pytest.raises(RuntimeError), compiling.keep_interrupts():
         raise RuntimeError("a failure of its own")
+
+
+@swallowed
+def test_nested_keep_interrupts_keep_the_outer_ones_catch():
+    # heli3dof tune (the CLI's keep_interrupts) around tune_gains' own
+    with pytest.raises(KeyboardInterrupt), compiling.keep_interrupts():
+        with compiling.keep_interrupts():
+            _ctrl_c_in_a_finaliser()
+        compiling.raise_swallowed()
+    assert not compiling._SWALLOWED

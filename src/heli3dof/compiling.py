@@ -164,6 +164,7 @@ def notice(family: str, key: str = "") -> str:
 _PENDING: list[int] = []
 #: KeyboardInterrupts Python swallowed inside ``keep_interrupts`` (main thread only).
 _SWALLOWED: list[bool] = []
+_KEEPING: dict = {}  # "hook": the unraisable hook of the outermost keep_interrupts
 
 
 @contextlib.contextmanager
@@ -173,7 +174,10 @@ def keep_interrupts():
     reports it: "Exception ignored in ...") is raised again at the next checkpoint: a
     compile's start or end, a compiled call's start or end (``deferred_interrupt``),
     ``raise_swallowed()``; an exception that follows a swallowed one becomes the
-    ``KeyboardInterrupt`` it is the consequence of."""
+    ``KeyboardInterrupt`` it is the consequence of. Nested, the outer one keeps them."""
+    if sys.unraisablehook is _KEEPING.get("hook"):
+        yield
+        return
     previous = sys.unraisablehook
 
     def hook(unraisable):
@@ -183,7 +187,7 @@ def keep_interrupts():
             previous(unraisable)
 
     _SWALLOWED.clear()
-    sys.unraisablehook = hook
+    sys.unraisablehook = _KEEPING["hook"] = hook
     try:
         yield
     except Exception as exc:

@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from ..compiling import keep_interrupts
 from ..errors import ConfigError
 from ..validate import choice, integer, number
 from .objective import Draws, aggregate, tuning_spec
@@ -217,10 +218,11 @@ def tune_gains(
     setup.penalty = penalty
     bar = Bar(name, trials, progress, st)
     reclaim(st, setup, draws, bar)
-    if workers == 1:
-        run_trials(st, setup, draws, bar)
-    else:
-        run_workers(setup, st, bar, workers, spec.search)
+    with keep_interrupts():  # SQLAlchemy's finalisers swallow a Ctrl-C between trials
+        if workers == 1:
+            run_trials(st, setup, draws, bar)
+        else:
+            run_workers(setup, st, bar, workers, spec.search)
     bar.close()
     result = _result(setup, st, draws, default_controller, holdout_runs, holdout_seed, spec)
     result.seconds = time.perf_counter() - t_start
