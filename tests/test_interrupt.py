@@ -170,3 +170,29 @@ def test_a_ctrl_c_python_swallowed_still_ends_the_command(monkeypatch, capsys):
     assert cli.main(["run", "nominal"]) == INTERRUPTED
     out, err = capsys.readouterr()
     assert out == "finished\n" and err.strip().splitlines()[-1] == "heli3dof: interrupted"
+
+
+@pytest.mark.slow
+def test_a_library_log_of_the_interrupts_aftermath_is_not_shown(tmp_path):
+    # The interrupt landed in a query of tune's SQLite study; SQLAlchemy then logged "Error
+    # closing cursor" with a traceback ("Cannot operate on a closed database") on stderr.
+    (tmp_path / "logging_main.py").write_text(
+        "import logging, sys\n"
+        "from heli3dof import cli\n"
+        "def boom(argv, holder):\n"
+        "    try:\n"
+        "        raise KeyboardInterrupt\n"
+        "    finally:\n"
+        "        try:\n"
+        "            raise RuntimeError('Cannot operate on a closed database.')\n"
+        "        except RuntimeError:\n"
+        "            logging.getLogger('sqlalchemy.pool').error('Error closing cursor',\n"
+        "                                                       exc_info=True)\n"
+        "        logging.getLogger('sqlalchemy.pool').error('a failure of its own')\n"
+        "cli._main = boom\n"
+        "sys.exit(cli.main([]))\n"
+    )
+    proc = subprocess.run([sys.executable, "-m", "logging_main"], cwd=tmp_path,
+                          capture_output=True, text=True, timeout=60)  # fmt: skip
+    assert proc.returncode == INTERRUPTED, proc.stderr
+    assert proc.stderr == "a failure of its own\nheli3dof: interrupted\n"

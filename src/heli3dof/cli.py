@@ -6,6 +6,7 @@ import argparse
 import contextlib
 import dataclasses
 import json
+import logging
 import sys
 import warnings
 from pathlib import Path
@@ -403,7 +404,8 @@ def main(argv=None) -> int:
     130 interrupted)."""
     holder: list = []  # the parsed arguments, once there are some
     try:
-        status = _main(argv, holder)
+        with _no_logs_of_the_interrupt():
+            status = _main(argv, holder)
     except BaseException as exc:
         if not interrupted(exc):
             raise
@@ -414,6 +416,30 @@ def main(argv=None) -> int:
     if status == INTERRUPTED:
         _interrupt_handled()
     return status
+
+
+class _CausedByInterrupt(logging.Filter):
+    """Drops a log record about an error a Ctrl-C caused: SQLAlchemy logs "Error closing
+    cursor" with a traceback when the interrupt lands in a query of ``tune``'s study; the
+    command's one line says what happened."""
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        return not (record.exc_info and interrupted(record.exc_info[1]))
+
+
+@contextlib.contextmanager
+def _no_logs_of_the_interrupt():
+    """``_CausedByInterrupt`` on the handlers a library's record reaches: the root logger's
+    and Python's last resort (stderr, when logging is not configured)."""
+    handlers = [h for h in (*logging.getLogger().handlers, logging.lastResort) if h is not None]
+    guard = _CausedByInterrupt()
+    for h in handlers:
+        h.addFilter(guard)
+    try:
+        yield
+    finally:
+        for h in handlers:
+            h.removeFilter(guard)
 
 
 def _interrupt_handled() -> None:
