@@ -561,22 +561,25 @@ def test_serve_and_hil_run_the_lab_controller_like_the_simulation(rig_server, tm
     assert summary["success"] is True and summary["outcome"] == "completed"
     offline = lab(20.0).run()
     ratio = summary["sigma_e"] / offline.metrics()["sigma_e"]
-    assert 1 / 1.5 <= ratio <= 1.5, ratio  # the rig's x is the encoders', the run's the truth
+    session = events(log, after=-1)
+    idle = next(e for e in session if e["event"] == "idle")
+    timing = summary["timing"]
+    # the rig's x is the encoders', the run's the truth: 1.167 when every command is on time;
+    # commands the rig applied late (a loaded machine: 1.51 once in CI) change the loop
+    bound = 1.5 if not (idle["late"] or timing["deadline_misses"]) else 2.0
+    assert 1 / bound <= ratio <= bound, (ratio, idle, timing)
     csv = tmp_path / "realistic-adaptive-lab.csv"
     header = csv.read_text().splitlines()[0]
     assert header == ",".join(offline.table()[0])  # the columns of `heli3dof run --out`
     data = np.loadtxt(csv, delimiter=",", skiprows=1)
     assert data.shape[0] == len(offline.t)
     # up to the first sample the rig held a late command, the loop is the simulated one
-    session = events(log, after=-1)
-    idle = next(e for e in session if e["event"] == "idle")
     first_late = idle["first_late"] or len(offline.t)
     cols = offline.table()[0]
     u = data[:, [cols.index("u1"), cols.index("u2")]]
     np.testing.assert_allclose(u[: first_late - 1], offline.u[: first_late - 1], rtol=1e-9,
                                atol=1e-9)  # fmt: skip
     assert first_late > 1 or idle["late"] > 0
-    timing = summary["timing"]
     assert timing["ticks"] + timing["samples_skipped"] == len(offline.t)
     assert {"jitter_p50_s", "jitter_p99_s", "jitter_max_s", "compute_p99_s"} <= set(timing)
     assert (tmp_path / "realistic-adaptive-lab-timing.png").stat().st_size > 0
