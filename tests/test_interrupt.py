@@ -135,20 +135,22 @@ def test_long_commands_interrupted(tmp_path, command, advice):
     assert _last_line(err) == f"heli3dof: interrupted{advice}", err
 
 
+def _python_m_with_command(tmp_path, body: str) -> subprocess.CompletedProcess:
+    """``python -m`` of a module whose ``cli.main`` runs ``body`` (lines of a function of
+    (argv, holder), indented 4) instead of a command."""
+    (tmp_path / "command_main.py").write_text(
+        "import logging, sys\nfrom heli3dof import cli\ndef boom(argv, holder):\n"
+        f"{body}cli._main = boom\nsys.exit(cli.main([]))\n"
+    )
+    return subprocess.run([sys.executable, "-m", "command_main"], cwd=tmp_path,
+                          capture_output=True, text=True, timeout=60)  # fmt: skip
+
+
 def test_python_m_exits_130_after_an_interrupt_inside_exec(tmp_path):
     # CPython marks a KeyboardInterrupt that left an exec()'d string as unhandled, and
     # `python -m` then dies by SIGINT (-2) however the interrupt was caught: a Ctrl-C while
     # dataclasses or namedtuple build code during the imports exited so in 1 of 4 tries.
-    (tmp_path / "interrupted_main.py").write_text(
-        "import sys\n"
-        "from heli3dof import cli\n"
-        "def boom(argv, holder):\n"
-        "    exec('raise KeyboardInterrupt')\n"
-        "cli._main = boom\n"
-        "sys.exit(cli.main([]))\n"
-    )
-    proc = subprocess.run([sys.executable, "-m", "interrupted_main"], cwd=tmp_path,
-                          capture_output=True, text=True, timeout=60)  # fmt: skip
+    proc = _python_m_with_command(tmp_path, "    exec('raise KeyboardInterrupt')\n")
     assert proc.returncode == INTERRUPTED, proc.stderr
     assert proc.stderr.strip() == "heli3dof: interrupted"
 
@@ -176,10 +178,8 @@ def test_a_ctrl_c_python_swallowed_still_ends_the_command(monkeypatch, capsys):
 def test_a_library_log_of_the_interrupts_aftermath_is_not_shown(tmp_path):
     # The interrupt landed in a query of tune's SQLite study; SQLAlchemy then logged "Error
     # closing cursor" with a traceback ("Cannot operate on a closed database") on stderr.
-    (tmp_path / "logging_main.py").write_text(
-        "import logging, sys\n"
-        "from heli3dof import cli\n"
-        "def boom(argv, holder):\n"
+    proc = _python_m_with_command(
+        tmp_path,
         "    try:\n"
         "        raise KeyboardInterrupt\n"
         "    finally:\n"
@@ -188,11 +188,7 @@ def test_a_library_log_of_the_interrupts_aftermath_is_not_shown(tmp_path):
         "        except RuntimeError:\n"
         "            logging.getLogger('sqlalchemy.pool').error('Error closing cursor',\n"
         "                                                       exc_info=True)\n"
-        "        logging.getLogger('sqlalchemy.pool').error('a failure of its own')\n"
-        "cli._main = boom\n"
-        "sys.exit(cli.main([]))\n"
+        "        logging.getLogger('sqlalchemy.pool').error('a failure of its own')\n",
     )
-    proc = subprocess.run([sys.executable, "-m", "logging_main"], cwd=tmp_path,
-                          capture_output=True, text=True, timeout=60)  # fmt: skip
     assert proc.returncode == INTERRUPTED, proc.stderr
     assert proc.stderr == "a failure of its own\nheli3dof: interrupted\n"

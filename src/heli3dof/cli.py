@@ -418,28 +418,25 @@ def main(argv=None) -> int:
     return status
 
 
-class _CausedByInterrupt(logging.Filter):
-    """Drops a log record about an error a Ctrl-C caused: SQLAlchemy logs "Error closing
+def _not_caused_by_interrupt(record: logging.LogRecord) -> bool:
+    """False for a log record about an error a Ctrl-C caused: SQLAlchemy logs "Error closing
     cursor" with a traceback when the interrupt lands in a query of ``tune``'s study; the
     command's one line says what happened."""
-
-    def filter(self, record: logging.LogRecord) -> bool:
-        return not (record.exc_info and interrupted(record.exc_info[1]))
+    return not (record.exc_info and interrupted(record.exc_info[1]))
 
 
 @contextlib.contextmanager
 def _no_logs_of_the_interrupt():
-    """``_CausedByInterrupt`` on the handlers a library's record reaches: the root logger's
-    and Python's last resort (stderr, when logging is not configured)."""
+    """``_not_caused_by_interrupt`` on the handlers a library's record reaches: the root
+    logger's and Python's last resort (stderr, when logging is not configured)."""
     handlers = [h for h in (*logging.getLogger().handlers, logging.lastResort) if h is not None]
-    guard = _CausedByInterrupt()
     for h in handlers:
-        h.addFilter(guard)
+        h.addFilter(_not_caused_by_interrupt)
     try:
         yield
     finally:
         for h in handlers:
-            h.removeFilter(guard)
+            h.removeFilter(_not_caused_by_interrupt)
 
 
 def _interrupt_handled() -> None:

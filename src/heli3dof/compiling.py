@@ -98,8 +98,8 @@ class _Tracker(event.Listener):
             family, key, t0 = self.started.pop()
             if family and exc is None:
                 _store(key, time.perf_counter() - t0)
-        if exc is None and not self.depth and threading.current_thread() is threading.main_thread():
-            raise_swallowed()
+        if exc is None and not self.depth:
+            raise_swallowed()  # (main thread only)
 
 
 def _enabled() -> bool:
