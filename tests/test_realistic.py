@@ -633,6 +633,10 @@ def test_bad_sensors_are_config_errors(kwargs, match):
         ({"extensions": {"viscous": [-1.0, 0.0, 0.0]}}, r"\[extensions\]: extensions\.viscous"),
         ({"sensors": {"rates": "magic"}}, r"\[sensors\]: sensors\.rates 'magic'"),
         ({"extensions": 3}, r"\[extensions\] must be a table"),
+        *(
+            ({key: 0}, rf"\[{key}\] must be a table")  # a TypeError for the controller once
+            for key in ("controller", "plant", "reference", "disturbances", "limits", "sensors")
+        ),
     ],
 )
 def test_bad_scenario_sections_are_config_errors(data, match):

@@ -111,7 +111,7 @@ def _plant(table: dict, base: HeliParams) -> HeliParams:
 
 
 def _controller(table: dict, base, search=()):
-    _keys(table, "[controller]", set(table))
+    _keys(table, "[controller]", set(table) if isinstance(table, dict) else set())
     gains = dict(table)
     try:
         if "class" in gains:
