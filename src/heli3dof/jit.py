@@ -37,7 +37,7 @@ _PRUNED = False
 #: [s] a folder used by any process is kept whatever their number (a process of another
 #: checkout may still be compiling into it).
 KEEP, RECENT = 8, 3600.0
-_COMPILED = re.compile(r"@njit|njit\(|@overload|register_jitable|prange\(")
+_COMPILED = re.compile(r"@njit|njit\(|@inline_njit|@overload|register_jitable|prange\(")
 
 
 def _module_name(path: Path, root: Path) -> str:
@@ -169,6 +169,17 @@ def _used(folder: Path) -> float:
         return 0.0
 
 
+def inline_njit(func=None, *, cache: bool = True):
+    """``njit`` for a piece of physics or control on scalars and tuples that its callers
+    inline: LLVM inlines it (``forceinline``), so a loop over lanes that calls it still
+    vectorises, while numba compiles it once instead of copying its IR into every call site
+    (numba's ``inline="always"``, which made the single-run and batch compiles about twice as
+    long). ``error_model="numpy"``: a float division by zero gives inf or NaN (caught by the
+    loops' finiteness rules) rather than a zero check that would keep LLVM from vectorising."""
+    decorate = njit(cache=cache, forceinline=True, error_model="numpy")
+    return decorate if func is None else decorate(func)
+
+
 def specialised(*constants):
     """Decorator (under ``njit``) for a closure made once per value of ``constants``: renames
     it after them. numba names compiled symbols by qualified name, argument types and a
@@ -195,6 +206,7 @@ __all__ = [
     "cache_folder",
     "cache_key",
     "compiled_modules",
+    "inline_njit",
     "njit",
     "prange",
     "prune_stale_caches",

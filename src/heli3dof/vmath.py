@@ -26,7 +26,7 @@ from __future__ import annotations
 
 import math
 
-from .jit import njit
+from .jit import inline_njit
 
 #: |x| up to which ``sincos_core`` is valid [rad].
 SINCOS_MAX = 2.0**19 * (0.5 * math.pi)
@@ -54,7 +54,7 @@ _C5 = 2.08757232129817482790e-09
 _C6 = -1.13596475577881948265e-11
 
 
-@njit(cache=True, inline="always")
+@inline_njit
 def sincos_core(x):
     """(sin x, cos x) for |x| ≤ SINCOS_MAX, branch-free (see the module docstring)."""
     k = (x * _TWO_OVER_PI + _ROUND) - _ROUND
@@ -71,7 +71,7 @@ def sincos_core(x):
     return sin_x, cos_x
 
 
-@njit(cache=True, inline="always")
+@inline_njit
 def sincos(x):
     """(sin x, cos x): ``sincos_core`` inside SINCOS_MAX, ``math`` outside (NaN if not finite)."""
     if abs(x) <= SINCOS_MAX:
@@ -81,13 +81,13 @@ def sincos(x):
     return math.sin(x), math.cos(x)
 
 
-@njit(cache=True, inline="always")
+@inline_njit
 def sin(x):
     """sin x (guarded: ``sincos``)."""
     return sincos(x)[0]
 
 
-@njit(cache=True, inline="always")
+@inline_njit
 def cos(x):
     """cos x (guarded: ``sincos``)."""
     return sincos(x)[1]
@@ -100,7 +100,7 @@ _INV_LN2 = 1.44269504088896338700e00
 _E = tuple(1.0 / math.factorial(k) for k in range(2, 14))
 
 
-@njit(cache=True, inline="always")
+@inline_njit
 def expm1_core(y):
     """e^y − 1 for 0 ≤ y ≤ 44, branch-free (see the module docstring)."""
     n = (y * _INV_LN2 + _ROUND) - _ROUND
@@ -117,7 +117,7 @@ def expm1_core(y):
     return t * p + (t - 1.0)
 
 
-@njit(cache=True, inline="always")
+@inline_njit
 def tanh(x):
     """tanh x, branch-free and valid for every x (see the module docstring)."""
     a = abs(x)
@@ -137,7 +137,7 @@ _AT = (3.33333333333329318027e-01, -1.99999999998764832476e-01, 1.42857142725034
        -3.65315727442169155270e-02, 1.62858201153657823623e-02)  # fmt: skip
 
 
-@njit(cache=True, inline="always")
+@inline_njit
 def atan(x):
     """atan x for every x, branch-free: fdlibm's reduction to |t| < 7/16 by the breakpoints
     7/16, 11/16, 19/16, 39/16 (chosen by selects), its minimax polynomial and the breakpoint's

@@ -36,7 +36,7 @@ import numpy as np
 
 from .. import vmath
 from ..errors import ConfigError
-from ..jit import njit
+from ..jit import inline_njit, njit
 from ..layout import Layout
 from ..validate import number, number_tuple
 from .autopilot import AUTOPILOT, DT, MEMORY, STARTED, cos_limit, limit_u2, realise_terms
@@ -71,7 +71,7 @@ if STATE.names[: MEMORY.size] != MEMORY.names or STATE.names[MEMORY.size :] != [
     raise ImportError("adaptive_law builds the STATE tuple in MEMORY, p_hat, feedforward order")
 
 
-@njit(cache=True, inline="always")
+@inline_njit
 def roll_yaw_model(eps, psi, d_eps, d_psi, r, eta_e, eta_p):
     """Reference model (7) for roll and yaw from the state and the reference row ``r``:
     (s_ε, s_ψ, ε̈_r, ψ̈_r)."""
@@ -82,7 +82,7 @@ def roll_yaw_model(eps, psi, d_eps, d_psi, r, eta_e, eta_p):
     return s_e, s_p, r[4] - eta_e * de_e, r[5] - eta_p * de_p
 
 
-@njit(cache=True, inline="always")
+@inline_njit
 def feedforward_terms(dd_psi_r, decay, step, previous, started):
     """ψ̈_r of the yaw feedforward low-passed (a_k = decay·a_{k−1} + (1 − decay)·ψ̈_r) and
     limited to ±``step`` per sample from ``previous`` = a_{k−1}, or ψ̈_r itself on the first
@@ -92,7 +92,7 @@ def feedforward_terms(dd_psi_r, decay, step, previous, started):
     return value if started else dd_psi_r
 
 
-@njit(cache=True, inline="always")
+@inline_njit
 def yaw_feedforward(dd_psi_r, decay, step, state, at):
     """``feedforward_terms`` with a_{k−1} in ``state[at]`` (updated) and the pitch-command
     memory's flag saying whether a sample came before."""
@@ -101,7 +101,7 @@ def yaw_feedforward(dd_psi_r, decay, step, state, at):
     return value
 
 
-@njit(cache=True, inline="always")
+@inline_njit
 def adaptive_law(P, S, y, r, cos_eps, cos_max):
     """One sample of the controller on scalars and tuples: parameters P (``PARAMS``, an array
     or a tuple), state S (the ``STATE`` tuple), measured state y and reference row r
@@ -155,7 +155,7 @@ def adaptive_law(P, S, y, r, cos_eps, cos_max):
     return u1, u2, state, signals
 
 
-@njit(cache=True, inline="always")
+@inline_njit
 def _state(s):
     return s[0], s[1], s[2], s[3], s[4], s[5], s[6], s[7], s[8], s[9]
 

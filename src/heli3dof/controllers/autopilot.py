@@ -12,7 +12,7 @@ import math
 import numpy as np
 
 from .. import vmath
-from ..jit import njit
+from ..jit import inline_njit, njit
 from ..layout import Layout
 
 #: θ* derivative methods: backward differences between samples, command filter, zero.
@@ -21,7 +21,7 @@ THETA_DERIVATIVES = ("difference", "filter", "zero")
 SATURATIONS = ("virtual", "inputs", "none")
 
 
-@njit(cache=True, inline="always")
+@inline_njit
 def thrust_pitch_terms(v1, v2, cos_eps):
     """(u1, θ*) from the virtual inputs (Eqs. 5 and 6) [N, rad] and cos ε, branch-free (its
     cases as selects; atan from ``vmath``)."""
@@ -38,7 +38,7 @@ def thrust_and_pitch(v1, v2, eps):
     return thrust_pitch_terms(v1, v2, vmath.cos(eps))
 
 
-@njit(cache=True, inline="always")
+@inline_njit
 def clip(value, limit):
     """``value`` limited to ±``limit``; returns (clipped value, 1.0 if clipped else 0.0)."""
     out = limit if value > limit else (-limit if value < -limit else value)
@@ -85,7 +85,7 @@ if MEMORY.names != ["theta_star", "dtheta_star", "started", "theta_cmd", "dtheta
     raise ImportError("autopilot: pitch_terms builds the MEMORY tuple in this order")
 
 
-@njit(cache=True, inline="always")
+@inline_njit
 def pitch_terms(a, theta_star, mem):
     """Pitch command (θ_c, θ̇_c, θ̈_c) for the pitch loop from θ* at this sample, and the new
     memory: ``a`` starts with AUTOPILOT (an array or a tuple), ``mem`` is the MEMORY tuple.
@@ -113,12 +113,12 @@ def pitch_terms(a, theta_star, mem):
     return th_c, dth_c, ddth_c, mem
 
 
-@njit(cache=True, inline="always")
+@inline_njit
 def _memory(mem):
     return mem[0], mem[1], mem[2], mem[3], mem[4]
 
 
-@njit(cache=True, inline="always")
+@inline_njit
 def _store_memory(mem, values):
     mem[0], mem[1], mem[2], mem[3], mem[4] = values
 
@@ -132,7 +132,7 @@ def pitch_command(params, theta_star, mem):
     return th_c, dth_c, ddth_c
 
 
-@njit(cache=True, inline="always")
+@inline_njit
 def realise_terms(a, mem, v1, v2, cos_eps, cos_limit):
     """Saturation, Eqs. 5–6 and the pitch command for the virtual inputs (v1, v2), given
     cos ε and cos θ_max (``a``: AUTOPILOT first, ``mem``: the MEMORY tuple). Branch-free: the
@@ -161,7 +161,7 @@ def realise_terms(a, mem, v1, v2, cos_eps, cos_limit):
     return v1, v2, u1, theta_star, th_c, dth_c, ddth_c, sat, mem
 
 
-@njit(cache=True, inline="always")
+@inline_njit
 def cos_limit(params):
     """cos θ_max of the pitch limit (1 when there is none: never used, and cos inf is NaN)."""
     limit = params[_PITCH_LIMIT]
@@ -177,7 +177,7 @@ def realise(params, memory, v1, v2, eps):
     return out[0], out[1], out[2], out[3], out[4], out[5], out[6], out[7]
 
 
-@njit(cache=True, inline="always")
+@inline_njit
 def limit_u2(params, u2, sat):
     """u2 clipped unless saturation is 'none'; returns (u2, saturated). Branch-free."""
     clipped, f = clip(u2, params[_LIMIT])

@@ -33,7 +33,7 @@ import math
 
 import numpy as np
 
-from ..jit import njit
+from ..jit import inline_njit, njit
 from ..layout import Layout
 from ..model.sensors import steady_kalman_gain
 
@@ -131,7 +131,7 @@ def model_accel(ep, eps, theta, d_eps, d_psi, u1, u2):
     return a_e, a_p, lh * u2 / jt
 
 
-@njit(cache=True, inline="always")
+@inline_njit
 def _predict(x, base, acc, dt, dmax):
     d = min(max(x[base + 2], -dmax), dmax)
     a = acc + d

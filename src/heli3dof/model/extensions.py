@@ -35,7 +35,7 @@ import numpy as np
 
 from .. import vmath
 from ..errors import ConfigError
-from ..jit import njit, specialised
+from ..jit import inline_njit, njit, specialised
 from ..layout import Layout
 from ..validate import number, number_tuple
 from .params import GRAVITY, INV_J_EPS, INV_J_PSI, INV_J_THETA, PITCH_GAIN, ROLL_GAIN, YAW_GAIN
@@ -142,7 +142,7 @@ class PlantExtensions:
         )  # fmt: skip
 
 
-@njit(cache=True, inline="always")
+@inline_njit
 def rotor_forces(u1, u2):
     """The rotor forces (F_f, F_b) [N] that give the thrust u1 = F_f + F_b and the
     differential u2 = F_f − F_b [N]."""
@@ -172,7 +172,7 @@ def command_rotors(z, k, u1, u2, ext, aux):
     return cmd_front, cmd_back
 
 
-@njit(cache=True, inline="always")
+@inline_njit
 def friction(rate, viscous, coulomb, velocity):
     """f(ω) = b ω + c tanh(ω / ω_s) [N m] at the rate ω [rad/s]; tanh from ``vmath``
     (branch-free, so the lane kernel ``sim.lanes`` vectorises the same arithmetic)."""
@@ -183,7 +183,7 @@ def _make_rates(sincos, tag):
     """``rates`` with sin and cos from ``sincos``: one definition, two builds (guarded, and
     the unguarded core of the lane kernel, whose caller checks the range)."""
 
-    @njit(inline="always")
+    @inline_njit(cache=False)
     @specialised(tag)
     def rates(z, cmd_front, cmd_back, t0, t1, t2, p, e):
         """dz/dt (an 8-tuple) of the extended state z = (ε, ψ, θ, ε̇, ψ̇, θ̇, F_f, F_b) (a
@@ -228,12 +228,12 @@ def derivatives(z, cmd_front, cmd_back, tau, p, ext, out):
     out[0], out[1], out[2], out[3], out[4], out[5], out[6], out[7] = r
 
 
-@njit(cache=True, inline="always")
+@inline_njit
 def _tuple8(z):
     return z[0], z[1], z[2], z[3], z[4], z[5], z[6], z[7]
 
 
-@njit(cache=True, inline="always")
+@inline_njit
 def stop(angle, rate, on, lo, hi, restitution):
     """(angle [rad], rate [rad/s]) after one joint stop (lo, hi) [rad] (``on`` 0: none): an
     angle past the stop is put back on it and its outward rate reversed and scaled by the
@@ -254,14 +254,14 @@ def apply_stops(z, ext):
                                       ext[at + 2], ext[_RESTITUTION])  # fmt: skip
 
 
-@njit(cache=True, inline="always")
+@inline_njit
 def _stage(z, c, r):
     """z + c r of two 8-tuples (the RK4 stage state)."""
     return (z[0] + c * r[0], z[1] + c * r[1], z[2] + c * r[2], z[3] + c * r[3],
             z[4] + c * r[4], z[5] + c * r[5], z[6] + c * r[6], z[7] + c * r[7])  # fmt: skip
 
 
-@njit(cache=True, inline="always")
+@inline_njit
 def _update(z, w, r1, r2, r3, r4):
     """The RK4 update z + w (r1 + 2 r2 + 2 r3 + r4) of 8-tuples (constant indices only: a
     tuple index passed as an argument compiles to a call, and a loop over lanes stays
@@ -278,7 +278,7 @@ def _update(z, w, r1, r2, r3, r4):
     )
 
 
-@njit(cache=True, inline="always")
+@inline_njit
 def _bad_angles(z):
     """How many of ε, θ of the stage state z are outside the core sin/cos range."""
     return (1 if abs(z[0]) > vmath.SINCOS_MAX else 0) + (1 if abs(z[2]) > vmath.SINCOS_MAX else 0)
@@ -287,7 +287,7 @@ def _bad_angles(z):
 def _make_rk4(rates, tag):
     """``rk4`` on the derivatives ``rates``: one definition, two builds."""
 
-    @njit(inline="always")
+    @inline_njit(cache=False)
     @specialised(tag)
     def rk4_extended(z, cmd_front, cmd_back, t0, t1, t2, p, e, h):
         """One classic RK4 step of ``h`` [s] from the extended state tuple z (commands [N]

@@ -16,7 +16,7 @@ import math
 import numpy as np
 
 from .. import vmath
-from ..jit import njit, specialised
+from ..jit import inline_njit, njit, specialised
 from .params import (
     GRAVITY,
     INV_J_EPS,
@@ -46,7 +46,7 @@ _S = (-1 / 6, 1 / 120, -1 / 5040, 1 / 362880, -1 / 39916800, 1 / 6227020800)
 ROTATE_MAX = 0.1
 
 
-@njit(cache=True, inline="always")
+@inline_njit
 def rotate_small(c0, s0, d):
     """(cos, sin) of angle0 + d from c0 = cos angle0, s0 = sin angle0, for |d| ≤ ROTATE_MAX:
     cos d and sin d from their Taylor series to order 12/13 (truncation < 3e-21), branch-free
@@ -66,7 +66,7 @@ def _sincos_far(angle):
     return vmath.sincos(angle)
 
 
-@njit(cache=True, inline="always")
+@inline_njit
 def _rotate(c0, s0, angle0, d):
     """(cos, sin) of angle0 + d: ``rotate_small`` within one RK4 step, where the stage offsets
     d are small, which saves four of every five trigonometric evaluations; ``vmath`` beyond."""
@@ -81,7 +81,7 @@ def _make_rk4(sincos, rotate, tag):
     (at the stages); one definition, two builds: guarded (``rk4_step``) and the unguarded
     cores (the lane kernel ``sim.lanes``, which counts the arguments outside their range)."""
 
-    @njit(inline="always")
+    @inline_njit(cache=False)
     @specialised(tag)
     def rk4(x, c, h):
         """One RK4 step of ``h`` [s] of Eq. 1 from the state tuple x (6) with the held terms
@@ -126,13 +126,13 @@ def _make_rk4(sincos, rotate, tag):
     return rk4
 
 
-@njit(cache=True, inline="always")
+@inline_njit
 def _bad(angle, d):
     """1 if the core sin/cos at ``angle`` or the rotation by ``d`` is outside its range."""
     return 1 if abs(angle) > vmath.SINCOS_MAX or abs(d) > ROTATE_MAX else 0
 
 
-@njit(cache=True, inline="always")
+@inline_njit
 def _rotate_core(c0, s0, angle0, d):
     return rotate_small(c0, s0, d)
 
@@ -142,7 +142,7 @@ rk4_guarded = _make_rk4(vmath.sincos, _rotate, 0)
 rk4_core = _make_rk4(vmath.sincos_core, _rotate_core, 1)
 
 
-@njit(cache=True, inline="always")
+@inline_njit
 def held_terms(u1, u2, t0, t1, t2, p):
     """The terms RK4 holds over a sample, from the inputs u1, u2 [N], torques t0, t1, t2 [N m]
     and the plant p (``params.VECTOR``, an array or a tuple): (G/J_ε, L_a u1/J_ε, L_a u1/J_ψ,

@@ -32,7 +32,7 @@ import numpy as np
 import scipy.linalg
 
 from ..errors import ConfigError
-from ..jit import njit
+from ..jit import inline_njit, njit
 from ..layout import Layout
 from ..validate import choice, integer, number, number_tuple
 
@@ -154,7 +154,7 @@ def sensor_buffers(sens):
     return np.zeros(_EST_SIZE), np.zeros((int(sens[_DELAY]) + 1, 6))
 
 
-@njit(cache=True, inline="always")
+@inline_njit
 def _sign(x):
     return 1.0 if x > 0 else (-1.0 if x < 0 else 0.0)
 
