@@ -216,7 +216,7 @@ def test_batch_kernels_are_served_from_the_disk_cache():
         for method, module in (("scalar", kernels), ("lanes", lanes)):
             engine.simulate_batch([s.plant] * 2, s.controller, s.reference, duration=0.05,
                                   method=method, parallel=False)
-            b = module.batch_for(s.controller.kind, False, False)
+            b = module.batch_for(s.controller.kind, False)
             print(sum(b.stats.cache_hits.values()), sum(b.stats.cache_misses.values()))
         """
     )

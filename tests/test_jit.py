@@ -95,7 +95,7 @@ def test_specialised_closures_have_their_own_names():
 
     names = {kernels.loop_for(k, e).py_func.__qualname__ for k in (0, 1) for e in (False, True)}
     assert len(names) == 4
-    assert lanes.batch_for(0, False, True).py_func.__qualname__.endswith("batch_0_0")
+    assert lanes.batch_for(0, False).py_func.__qualname__.endswith("batch_0_0")
 
 
 @pytest.mark.slow

@@ -8,6 +8,7 @@ import os
 import subprocess
 import sys
 
+import numba
 import numpy as np
 import pytest
 
@@ -104,12 +105,30 @@ def test_per_run_tables_and_partial_blocks():
     _assert_agree(a, b)
 
 
-def test_the_parallel_lane_batch_gives_the_serial_results():
-    s = PRESETS["nominal"]
-    a = _batch(s, s.controller, "lanes", duration=3.0)
-    b = _batch(s, s.controller, "lanes", duration=3.0, parallel=True)
+@pytest.mark.parametrize("method", ["lanes", "scalar"])
+def test_the_threaded_batch_gives_the_serial_results(method, monkeypatch):
+    from heli3dof.sim import kernels
+
+    module = lanes if method == "lanes" else kernels
+    real, seen = module.batch_for, []
+
+    def spy(kind, extended):
+        def batch(chunk, chunks, *args):
+            seen.append((chunk, chunks))
+            return real(kind, extended)(chunk, chunks, *args)
+
+        return batch
+
+    s, factors = PRESETS["nominal"], np.linspace(0.5, 2.0, 3 * lanes.LANES + 5)
+    a = _batch(s, s.controller, method, factors=factors, duration=1.0)
+    monkeypatch.setattr(module, "batch_for", spy)
+    b = _batch(s, s.controller, method, factors=factors, duration=1.0, parallel=True)
     for name in ("status", "samples", "metrics"):
         np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
+    threads = numba.get_num_threads()
+    chunks = min(-(-len(factors) // (lanes.LANES if method == "lanes" else 1)), 4 * threads)
+    expected = [(0, 1)] if threads == 1 else [(c, chunks) for c in range(chunks)]
+    assert sorted(seen) == expected  # every chunk once, on the pool's threads
 
 
 def _varied_extensions(n):
@@ -179,10 +198,10 @@ def test_every_run_goes_to_the_lane_kernel(monkeypatch):
     for module in (kernels, lanes):
         real = module.batch_for
 
-        def spy(kind, extended, parallel, _real=real, _name=module.__name__):
-            def run(tables, *args):
+        def spy(kind, extended, _real=real, _name=module.__name__):
+            def run(chunk, chunks, tables, *args):
                 calls.append((_name.rsplit(".", 1)[1], tables.plants.shape[0]))
-                return _real(kind, extended, parallel)(tables, *args)
+                return _real(kind, extended)(chunk, chunks, tables, *args)
 
             return run
 

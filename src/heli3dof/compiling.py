@@ -5,7 +5,7 @@ the wait, and Ctrl-C held back while a compiled kernel runs.
 from the disk cache. The first time a heli3dof kernel (a top-level one: the single run, a
 batch, the gym's step) compiles, one line goes to stderr::
 
-    heli3dof: compiling the batch kernel, once per install (≈ 40 s on a 2-core machine); later
+    heli3dof: compiling the batch kernel, once per install (≈ 15 s on a 2-core machine); later
     runs load it from the cache
 
 The estimate is the time that kernel's compile took the last time on this machine (stored in
@@ -38,11 +38,11 @@ from numba.core import event
 #: Cold compile waits [s] of the top-level kernels on a 2-core machine, used until this
 #: machine has timed that kernel itself (a lower figure timed here for another kernel of the
 #: family does not lower them). Measured with an empty cache (``HELI3DOF_CACHE_DIR=$(mktemp
-#: -d)``) in issue 26: ``heli3dof run nominal`` (loop, 15–20 s), the first sweep after an
-#: install (batch, ≈ 55 s; 37–40 s since its block loop compiles once: ``python
-#: benchmarks/bench_engine.py --runs 1 --repeat 3 --batch 0 --realistic 0 --no-reference``),
-#: the first ``gymnasium.make("heli3dof/Tracking-v0")`` (gym, 43 s).
-REFERENCE_SECONDS = {"loop": 20.0, "batch": 40.0, "gym": 45.0}
+#: -d)``): the first run and the first batch after it (``python benchmarks/bench_engine.py
+#: --runs 1 --repeat 3 --batch 0 --realistic 0 --no-reference``: 7.8 s and 13.8 s in issue 19,
+#: since the pieces are inlined by LLVM and the batch compiles no parallel wrapper), the first
+#: ``gymnasium.make("heli3dof/Tracking-v0")`` step (gym, 47 s).
+REFERENCE_SECONDS = {"loop": 10.0, "batch": 15.0, "gym": 45.0}
 _WHAT = {"loop": "single-run kernel", "batch": "batch kernel", "gym": "gym kernel"}
 _TIMES = "compile-times.json"
 

@@ -17,7 +17,6 @@ from collections import OrderedDict
 from dataclasses import dataclass
 from typing import Any
 
-import numba
 import numpy as np
 
 from ..compiling import deferred_interrupt
@@ -33,6 +32,7 @@ from ..model.references import Reference
 from ..model.sensors import Sensors
 from ..validate import choice, integer, number
 from . import checks, kernels, lanes
+from .chunks import run_chunks
 from .kernels import (
     AUX_NAMES,
     AUX_SIZE,
@@ -336,7 +336,7 @@ def simulate_batch(
     parallel: bool = True,
     method: str = "lanes",
 ) -> BatchResult:
-    """Run N closed loops in parallel (numba ``prange``), one per plant in ``plants``.
+    """Run N closed loops in parallel (on numba's threads), one per plant in ``plants``.
 
     ``x0`` is (6,) or (N, 6); ``reference``, ``disturbances``, ``extensions`` and
     ``sensors`` are one shared object or a sequence of N; ``seeds`` (N integers, default
@@ -370,6 +370,8 @@ def simulate_batch(
     prune_stale_caches()
     plants = list(plants)
     N = len(plants)
+    if N == 0:
+        raise ConfigError("simulate_batch needs at least one plant")
     X0 = _check_x0(np.zeros(6) if x0 is None else x0, N)
     configs = [controller] * N if controllers is None else list(controllers)
     if len(configs) != N or len({type(c) for c in configs}) != 1:
@@ -434,11 +436,10 @@ def simulate_batch(
         jumps=jumps, torques=torques, offsets=offsets, sensors=sens, noise=noise,
     )  # fmt: skip
     module = lanes if method == "lanes" else kernels
-    any_extended = any(e.active for e in extensions)
+    batch = module.batch_for(kind, any(e.active for e in extensions))
+    per_chunk = lanes.LANES if method == "lanes" else 1
+    inputs = (tables, Timing(dt, substeps, limits.vector(dt)), n_sig, series)
     with deferred_interrupt():  # a Ctrl-C inside the kernel would crash numba's boxing
-        status, samples, metrics = module.batch_for(kind, any_extended, parallel)(
-            tables, Timing(dt, substeps, limits.vector(dt)), n_sig, series,
-            4 * numba.get_num_threads(),
-        )  # fmt: skip
+        status, samples, metrics = run_chunks(batch, N, per_chunk, inputs, parallel)
     kept = series if keep_series else (None, None, None, None)
     return BatchResult(status, samples, metrics, dt, limits, *kept)

@@ -8,8 +8,8 @@ the plant is integrated over one sample with u and the external torques held —
 paper's RK4, or the extended model of ``model.extensions`` when any extension is on.
 
 ``loop_for(kind, extended)`` is the loop of one built-in controller kind; ``python_loop``
-the same for a controller written in plain Python (same pieces); ``batch_for(kind, extended,
-parallel)`` maps that loop over the runs of a batch. The arguments come in named bundles
+the same for a controller written in plain Python (same pieces); ``batch_for(kind, extended)``
+maps that loop over a chunk of the runs of a batch. The arguments come in named bundles
 (``PlantArgs``, ``Control``, ``Disturbance``, ``Sensing``, ``Timing``, ``Record``,
 ``BatchTables``) so tables of the same shape cannot be swapped silently. With
 ``NUMBA_DISABLE_JIT=1`` everything runs as plain Python, bit-identical.
@@ -28,7 +28,7 @@ from numba.extending import overload
 
 from ..controllers.base import check_step
 from ..controllers.dispatch import check_kind, kind_step
-from ..jit import njit, prange, specialised
+from ..jit import njit, specialised
 from ..layout import Layout
 from ..model.disturbances import JUMP, WINDOW
 from ..model.extensions import VECTOR as EXTENSIONS
@@ -441,76 +441,52 @@ def _kind_loop(kind, extended, plant, control, x0, ref, disturbance, sensing, ti
     return impl
 
 
-@njit(cache=True)
-def _run_runs(kind, extended, first, step, tables, timing, n_sig, series, status, samples,
-              metrics):  # fmt: skip
-    """Runs i = first, first + step, … < N of a batch into status, samples and metrics (N, ·)
-    on ``kind_loop(kind, extended, …)`` (constants of the caller), with one set of scratch
-    series for all of them (``series``: the batch's kept series, or empty)."""
-    N, n = tables.plants.shape[0], tables.references.shape[1]
-    keep = series.x.shape[0] == N
-    scratch = Record(np.zeros((n, 6)), np.zeros((n, 2)), np.zeros((n, n_sig)),
-                     np.zeros((n, AUX_SIZE)))  # fmt: skip
-    for i in range(first, N, step):
-        record = scratch
-        if keep:
-            record = Record(series.x[i], series.u[i], series.signals[i], series.aux[i])
-        ref = tables.references[i % tables.references.shape[0]]
-        d = i % tables.jumps.shape[0]
-        plant = PlantArgs(tables.plants[i], tables.extensions[i % tables.extensions.shape[0]])
-        control = Control(
-            np.int64(kind),  # type: ignore[arg-type]  # numba: the int64 the loops specialise on
-            tables.control_params[i],
-            tables.control_state[i].copy(),
-        )
-        disturbance = Disturbance(tables.jumps[d], tables.torques[d], tables.offsets[d])
-        sensing = Sensing(tables.sensors[i % tables.sensors.shape[0]],
-                          tables.noise[i % tables.noise.shape[0]])  # fmt: skip
-        status[i], samples[i] = kind_loop(kind, extended, plant, control, tables.x0[i], ref,
-                                          disturbance, sensing, timing, record)  # fmt: skip
-        tracking_metrics(timing.dt, record.x, record.u, record.signals, record.aux[:, _CLIPPED],
-                         ref, samples[i], metrics[i])  # fmt: skip
-
-
 def _make_batch(kind: int, extended: bool):
-    """``batch`` and ``batch_serial`` of controller kind ``kind`` on the loop of
-    ``loop_for(kind, extended)`` (the extended one also runs ideal plants, bit for bit). Their
-    closure holds only the two constants and calls only globals, so numba's disk cache
-    serves them in every process."""
+    """The batch of controller kind ``kind`` on the loop of ``loop_for(kind, extended)`` (the
+    extended one also runs ideal plants, bit for bit). Its closure holds only the two
+    constants and calls only globals, so numba's disk cache serves it in every process."""
 
-    @njit(cache=True, parallel=True)
+    @njit(cache=True, nogil=True)
     @specialised(kind, extended)
-    def batch(tables, timing, n_sig, series, chunks):
-        """Runs i = 0..N-1 of ``tables`` dealt to ``chunks`` parallel chunks (each with its
-        own scratch series); returns (status (N,), samples (N,), metrics (N, M)). ``series``
-        holds (N, n, ·) arrays to keep the series, or (0, 0, 0) ones to drop them."""
-        status, samples, metrics = _batch_results(tables.plants.shape[0])
-        chunks = min(tables.plants.shape[0], chunks)
-        for c in prange(chunks):  # the index as int64: one signature of _run_runs (lanes.py)
-            _run_runs(kind, extended, np.int64(c), chunks, tables, timing, n_sig, series,
-                      status, samples, metrics)  # fmt: skip
-        return status, samples, metrics
+    def batch(chunk, chunks, tables, timing, n_sig, series, status, samples, metrics):
+        """Runs i = chunk, chunk + chunks, … < N of ``tables`` on ``kind_loop(kind, extended,
+        …)``, one set of scratch series for all of them, into status, samples and metrics
+        (N, ·). ``series``: (N, n, ·) arrays to keep the series, or (0, 0, ·) ones to drop
+        them."""
+        N, n = tables.plants.shape[0], tables.references.shape[1]
+        keep = series.x.shape[0] == N
+        scratch = Record(np.zeros((n, 6)), np.zeros((n, 2)), np.zeros((n, n_sig)),
+                         np.zeros((n, AUX_SIZE)))  # fmt: skip
+        for i in range(chunk, N, chunks):
+            record = scratch
+            if keep:
+                record = Record(series.x[i], series.u[i], series.signals[i], series.aux[i])
+            ref = tables.references[i % tables.references.shape[0]]
+            d = i % tables.jumps.shape[0]
+            plant = PlantArgs(tables.plants[i], tables.extensions[i % tables.extensions.shape[0]])
+            control = Control(
+                np.int64(kind),  # type: ignore[arg-type]  # numba: the int64 the loops specialise on
+                tables.control_params[i],
+                tables.control_state[i].copy(),
+            )
+            disturbance = Disturbance(tables.jumps[d], tables.torques[d], tables.offsets[d])
+            sensing = Sensing(tables.sensors[i % tables.sensors.shape[0]],
+                              tables.noise[i % tables.noise.shape[0]])  # fmt: skip
+            status[i], samples[i] = kind_loop(kind, extended, plant, control, tables.x0[i], ref,
+                                              disturbance, sensing, timing, record)  # fmt: skip
+            tracking_metrics(timing.dt, record.x, record.u, record.signals, record.aux[:, _CLIPPED],
+                             ref, samples[i], metrics[i])  # fmt: skip
 
-    @njit(cache=True)
-    @specialised(kind, extended)
-    def batch_serial(tables, timing, n_sig, series, chunks):
-        """``batch`` on one thread: the same results."""
-        status, samples, metrics = _batch_results(tables.plants.shape[0])
-        _run_runs(kind, extended, 0, 1, tables, timing, n_sig, series, status, samples,
-                  metrics)  # fmt: skip
-        return status, samples, metrics
-
-    return batch, batch_serial
+    return batch
 
 
 _batch_of = functools.cache(_make_batch)
 
 
-def batch_for(kind: int, extended: bool, parallel: bool):
-    """The compiled batch of controller kind ``kind``: ``batch_for(kind, extended,
-    parallel)(tables, timing, n_sig, series, chunks)`` runs every run of ``tables``
-    (``BatchTables``) — on numba's threads in ``chunks`` chunks if ``parallel`` — and returns
-    (status (N,), samples (N,), metrics (N, M)); ``series`` holds (N, n, ·) arrays to keep
-    the series, or (0, 0, 0) ones to drop them. ``extended``: whether any run's extensions
-    are active (else the ideal plant's loop). Compiled on first use per (kind, extended)."""
-    return _batch_of(check_kind(kind), bool(extended))[0 if parallel else 1]
+def batch_for(kind: int, extended: bool):
+    """The compiled batch of controller kind ``kind``: ``batch_for(kind, extended)(chunk,
+    chunks, tables, timing, n_sig, series, status, samples, metrics)`` runs chunk ``chunk`` of
+    ``chunks`` (``sim.chunks`` deals them to threads) of ``tables`` (``BatchTables``).
+    ``extended``: whether any run's extensions are active (else the ideal plant's loop).
+    Compiled on first use per (kind, extended)."""
+    return _batch_of(check_kind(kind), bool(extended))

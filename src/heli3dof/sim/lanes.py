@@ -17,15 +17,12 @@ import functools
 import math
 
 import numpy as np
-from numba.core import types
-from numba.core.errors import TypingError
-from numba.extending import overload
 
 from .. import vmath
 from ..controllers import adaptive
 from ..controllers.autopilot import cos_limit
 from ..controllers.dispatch import ADAPTIVE, check_kind, kind_step
-from ..jit import njit, prange, specialised
+from ..jit import njit, specialised
 from ..layout import Layout
 from ..model import extensions, params, plant, sensors
 from . import kernels
@@ -170,17 +167,20 @@ def _start_lane(j, i, T, V, W, ST, ROW, since, est, line, acc, pend):
     est[j], line[j], acc[j], pend[j] = 0.0, 0.0, 0.0, 0.0
 
 
-def _make_blocks(kind: int, extended: bool):
-    """``run_blocks`` of one controller kind on one plant (extended or Eq. 1): constants of
-    the closure, so it compiles that kind's step and that plant's code alone (inside
-    ``_make_batch``'s kernels, whose disk cache holds it)."""
+def _make_batch(kind: int, extended: bool):
+    """The lane batch of one controller kind on one plant (extended or Eq. 1): constants of
+    the closure (and no dispatcher, which pickles with a random id and would change numba's
+    cache key in every process), so it compiles that kind's step and that plant's code alone
+    and numba's disk cache serves it in every process."""
     laned = kind == ADAPTIVE
 
-    @njit(error_model="numpy")
+    @njit(cache=True, nogil=True, error_model="numpy")
     @specialised(kind, extended)
-    def run_blocks(chunk, chunks, tables, timing, n_sig, series, status, samples, metrics):
+    def batch(chunk, chunks, tables, timing, n_sig, series, status, samples, metrics):
         """Runs chunk, chunk + chunks, … < N of a batch through one block of LANES lanes,
-        each lane at its own sample k, taking the next run when its run ends."""
+        each lane at its own sample k, taking the next run when its run ends; writes their
+        status, samples and metrics (N, ·). ``series``: (N, n, ·) arrays to keep the
+        series, or (0, 0, ·) ones to drop them."""
         T, N, n = tables, tables.plants.shape[0], tables.references.shape[1]
         keep = series.x.shape[0] == N
         dt, substeps, limits = timing.dt, timing.substeps, timing.limits
@@ -193,7 +193,7 @@ def _make_blocks(kind: int, extended: bool):
         acc, pend = np.zeros((LANES, 14)), np.zeros((LANES, 8))
         Y, sig = np.zeros((LANES, 6)), np.zeros((LANES, max(n_sig, 1)))
         z, y, tau, aux = np.zeros(8), np.zeros(6), np.zeros(3), np.zeros(3)
-        live, todo = np.zeros(LANES, np.bool_), np.int64(chunk)  # a prange index is unsigned
+        live, todo = np.zeros(LANES, np.bool_), chunk
         for j in range(LANES):  # a lane without a run computes on a copy of the chunk's first
             _start_lane(j, min(todo, N - 1), T, V, W, ST, ROW, since, est, line, acc, pend)
             if todo < N:
@@ -284,67 +284,14 @@ def _make_blocks(kind: int, extended: bool):
                     _start_lane(j, todo, T, V, W, ST, ROW, since, est, line, acc, pend)
                     run[j], K[j], live[j], todo = todo, 0, True, todo + chunks
 
-    return run_blocks
-
-
-_blocks_of = functools.cache(_make_blocks)
-
-
-def blocks(kind, extended, chunk, chunks, tables, timing, n_sig, series, status, samples,
-           metrics):  # fmt: skip
-    """``_make_blocks(kind, extended)``'s ``run_blocks`` in compiled code, for a constant kind
-    and plant: the caller's closure then holds no dispatcher (which pickles with a random id
-    and would change numba's cache key in every process)."""
-    return _blocks_of(kind, extended)(chunk, chunks, tables, timing, n_sig, series, status,
-                                      samples, metrics)  # fmt: skip
-
-
-@overload(blocks, prefer_literal=True)
-def _blocks(kind, extended, chunk, chunks, tables, timing, n_sig, series, status, samples,
-            metrics):  # fmt: skip
-    if not isinstance(kind, types.IntegerLiteral) or not isinstance(extended, types.BooleanLiteral):
-        raise TypingError("blocks needs a constant kind and plant")
-    run_blocks = _blocks_of(kind.literal_value, extended.literal_value)
-
-    @specialised(kind.literal_value, extended.literal_value)
-    def impl(kind, extended, chunk, chunks, tables, timing, n_sig, series, status, samples,
-             metrics):  # fmt: skip
-        run_blocks(chunk, chunks, tables, timing, n_sig, series, status, samples, metrics)
-
-    return impl
-
-
-def _make_batch(kind: int, extended: bool):
-    """The parallel and serial lane batch of one kind and plant (a closure of the two
-    constants only, so numba's disk cache serves it in every process)."""
-
-    @njit(cache=True, parallel=True)
-    @specialised(kind, extended)
-    def batch(tables, timing, n_sig, series, chunks):
-        status, samples, metrics = kernels._batch_results(tables.plants.shape[0])
-        chunks = max(1, min((tables.plants.shape[0] + LANES - 1) // LANES, chunks))
-        for c in prange(chunks):  # the index as int64: one signature of the block loop for
-            # the typing pass (a range's int64) and the parallel loop (an unsigned index)
-            blocks(kind, extended, np.int64(c), chunks, tables, timing, n_sig, series, status,
-                   samples, metrics)  # fmt: skip
-        return status, samples, metrics
-
-    @njit(cache=True)
-    @specialised(kind, extended)
-    def batch_serial(tables, timing, n_sig, series, chunks):
-        status, samples, metrics = kernels._batch_results(tables.plants.shape[0])
-        blocks(kind, extended, 0, 1, tables, timing, n_sig, series, status, samples, metrics)
-        return status, samples, metrics
-
-    return batch, batch_serial
+    return batch
 
 
 _batch_of = functools.cache(_make_batch)
 
 
-def batch_for(kind: int, extended: bool, parallel: bool):
-    """``kernels.batch_for`` on lanes: ``batch_for(kind, extended, parallel)(tables, timing,
-    n_sig, series, chunks)`` runs the batch (every run of the plant ``extended`` says) in
-    ``chunks`` parallel chunks (one if not ``parallel``) of one block each and returns
-    (status (N,), samples (N,), metrics (N, M))."""
-    return _batch_of(check_kind(kind), bool(extended))[0 if parallel else 1]
+def batch_for(kind: int, extended: bool):
+    """``kernels.batch_for`` on lanes: ``batch_for(kind, extended)(chunk, chunks, tables,
+    timing, n_sig, series, status, samples, metrics)`` runs chunk ``chunk`` of ``chunks``
+    (``sim.chunks`` deals them to threads) of a batch of the plant ``extended`` says."""
+    return _batch_of(check_kind(kind), bool(extended))
