@@ -554,6 +554,8 @@ def test_integral_float_substeps_and_bad_seeds():
 def test_batch_rejects_mismatched_controllers():
     with pytest.raises(ConfigError, match="one configuration per plant"):
         simulate_batch(PLANTS, None, Reference(), duration=1.0, controllers=[AdaptiveController()])
+    with pytest.raises(ConfigError, match="at least one plant"):
+        simulate_batch([], AdaptiveController(), Reference(), duration=1.0)
 
 
 def test_serial_batch_equals_the_parallel_batch():
