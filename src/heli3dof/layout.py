@@ -129,6 +129,12 @@ class Layout:
             raise ValueError(f"layout {self.name!r}: {field} has {self.width(field)} rows")
         return _lane_access(self.at(field) * lanes, lanes, count)
 
+    @functools.cached_property
+    def load(self):
+        """Compiled ``load(A, 0)``: the whole vector A of this layout as a tuple (the type a
+        lane's ``lanes`` load gives, so a piece called on either compiles once)."""
+        return _lane_access(0, 1, self.size)[0]
+
 
 @functools.cache
 def _lane_access(offset: int, lanes: int, count: int):

@@ -155,16 +155,16 @@ def adaptive_law(P, S, y, r, cos_eps, cos_max):
     return u1, u2, state, signals
 
 
-@inline_njit
-def _state(s):
-    return s[0], s[1], s[2], s[3], s[4], s[5], s[6], s[7], s[8], s[9]
+#: P and S as the lanes' tuples: one compile of ``adaptive_law`` serves both loops.
+_params, _state = PARAMS.load, STATE.load
 
 
 @njit(cache=True)
 def adaptive_step(params, state, y, r, signals):
     """One sample of the controller (``adaptive_law``, cos ε from ``vmath``): returns (u1,
     u2), updates ``state`` and writes ``signals``."""
-    u1, u2, new, sig = adaptive_law(params, _state(state), (y[0], y[1], y[2], y[3], y[4], y[5]),
+    u1, u2, new, sig = adaptive_law(_params(params, 0), _state(state, 0),
+                                    (y[0], y[1], y[2], y[3], y[4], y[5]),
                                     (r[0], r[1], r[2], r[3], r[4], r[5]), vmath.cos(y[0]),
                                     cos_limit(params))  # fmt: skip
     for i in range(_STATE_SIZE):

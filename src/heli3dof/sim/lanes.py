@@ -22,7 +22,7 @@ from .. import vmath
 from ..controllers import adaptive
 from ..controllers.autopilot import cos_limit
 from ..controllers.dispatch import ADAPTIVE, check_kind, kind_step
-from ..jit import njit, specialised
+from ..jit import inline_njit, njit, specialised
 from ..layout import Layout
 from ..model import extensions, params, plant, sensors
 from . import kernels
@@ -91,14 +91,14 @@ _step, _step_extended = _make_steps(plant.rk4_core, extensions.rk4_extended_core
 _redo, _redo_extended = _make_steps(plant.rk4_guarded, extensions.rk4_extended_guarded, 1)
 
 
-@njit(cache=True, inline="always")
+@inline_njit
 def _copy(dst, src, at, count, stride):
     """dst[at + c·stride] = src[c] for c < count (an array assignment compiles a message)."""
     for c in range(count):
         dst[at + c * stride] = src[c]
 
 
-@njit(cache=True, inline="always")
+@inline_njit
 def _take(dst, src, at, count):  # dst[c] = src[at + c·LANES] for c < count (a lane into a row)
     for c in range(count):
         dst[c] = src[at + c * LANES]
@@ -146,7 +146,7 @@ def _adaptive_lanes(W, n):
         W[_OUT + j], W[_OUT + LANES + j] = u1, u2
 
 
-@njit(cache=True, inline="always")
+@inline_njit
 def _start_lane(j, i, T, V, W, ST, ROW, since, est, line, acc, pend):
     """Lane j takes run i of the tables T at sample 0: its table rows, state, plant,
     extensions and controller, fresh stop times, sensor buffers and metric sums."""
