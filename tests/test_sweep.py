@@ -414,6 +414,16 @@ def test_cli_sweep_prints_progress_and_summary(tmp_path, capsys):
     assert "ETA" in captured.err and "failures" in captured.err
     assert "adaptive:" in captured.out and "pid:" in captured.out
     assert Path(tmp_path / "o" / "spec.toml").read_text() == spec_file.read_text()
+    assert {"map_success.png", "hist_sigma.png"} & {f.name for f in (tmp_path / "o").iterdir()}
+
+
+def test_cli_sweep_without_figures_writes_the_rows_and_summary_only(tmp_path, capsys):
+    spec = write_spec(tmp_path)
+    assert main(["sweep", str(spec), "--out", str(tmp_path / "o"), "--quiet", "--no-figures"]) == 0
+    assert not list((tmp_path / "o").glob("*.png")) and ".png" not in capsys.readouterr().out
+    assert (tmp_path / "o" / "summary.md").exists() and list((tmp_path / "o" / "runs").iterdir())
+    assert main(["sweep", str(spec), "-e", "0", "--no-figures"]) == 2
+    assert "--no-figures go(es) with a sweep run" in capsys.readouterr().err
 
 
 def test_run_seeds_drive_the_sensor_noise_and_export_keeps_them(tmp_path, capsys):
@@ -517,7 +527,7 @@ def test_a_sweep_that_fails_at_start_up_leaves_nothing_behind(tmp_path, capsys, 
                  "--quiet"]) == 2  # fmt: skip
     assert "cannot reach the Dask scheduler" in capsys.readouterr().err
     assert not out.exists()
-    assert main(["sweep", str(spec), "--out", str(out), "--quiet"]) == 0  # not blocked
+    assert main(["sweep", str(spec), "--out", str(out), "--quiet", "--no-figures"]) == 0  # free
 
 
 def test_a_stale_lock_is_taken_over_and_released(tmp_path):
@@ -529,9 +539,9 @@ def test_a_stale_lock_is_taken_over_and_released(tmp_path):
     spec = write_spec(tmp_path)
     assert main(["sweep", str(spec), "--out", str(out), "--quiet", "--resume"]) == 2  # no sweep
     (out / ".lock").unlink()
-    assert main(["sweep", str(spec), "--out", str(out), "--quiet"]) == 0
+    assert main(["sweep", str(spec), "--out", str(out), "--quiet", "--no-figures"]) == 0
     (out / ".lock").write_text(f"{dead} {socket.gethostname()}")
-    assert main(["sweep", str(spec), "--out", str(out), "--quiet", "--resume"]) == 0
+    assert main(["sweep", str(spec), "--out", str(out), "--quiet", "--resume", "--no-figures"]) == 0
     assert not (out / ".lock").exists()
 
 

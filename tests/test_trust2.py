@@ -573,7 +573,8 @@ def test_sweep_options_out_of_range_are_one_line(tmp_path, capsys, extra, match)
 
 def test_a_sweep_manifest_with_chunk_size_0_is_refused_on_resume(tmp_path, capsys):
     spec, out = _sweep_file(tmp_path), tmp_path / "out"
-    argv = ["sweep", str(spec), "--out", str(out), "--quiet", "--set", "duration=0.3"]
+    argv = ["sweep", str(spec), "--out", str(out), "--quiet", "--set", "duration=0.3",
+            "--no-figures"]  # fmt: skip
     assert main(argv) == 0
     manifest = out / "sweep.json"
     doc = json.loads(manifest.read_text())

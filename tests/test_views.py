@@ -47,7 +47,8 @@ def test_sweep_summary_lists_worst_runs_and_failures_with_working_commands(tmp_p
         '[vary]\n"disturbances.jumps[0].value" = { uniform = [0.1, 1.0] }\n'
     )
     out = tmp_path / "out"
-    assert main(["sweep", str(spec), "--out", str(out), "--quiet", "--set", "x0.eps=0.01"]) == 0
+    argv = ["sweep", str(spec), "--out", str(out), "--quiet", "--set", "x0.eps=0.01"]
+    assert main([*argv, "--no-figures"]) == 0
     capsys.readouterr()
     worst = list(csv.DictReader((out / "worst.csv").open()))
     failures = list(csv.DictReader((out / "failures.csv").open()))

@@ -187,7 +187,8 @@ def _sweep(args) -> int:
         from .io import atomic_write
 
         given = [f for f, on in (("--workers", args.workers is not None),
-                                 ("--dask", args.dask is not None), ("--resume", args.resume))
+                                 ("--dask", args.dask is not None), ("--resume", args.resume),
+                                 ("--no-figures", args.no_figures))
                  if on]  # fmt: skip
         if given:
             raise ConfigError(f"{', '.join(given)} go(es) with a sweep run, not --export-run")
@@ -216,6 +217,7 @@ def _sweep(args) -> int:
     outcome = run_sweep(
         spec, out, resume=args.resume, workers=args.workers, dask=args.dask,
         progress=None if args.quiet else sys.stderr, spec_text=spec_text,
+        figures=not args.no_figures,
     )  # fmt: skip
     for row in outcome.summary:
         print(
@@ -305,6 +307,11 @@ def parser() -> argparse.ArgumentParser:
     swp.add_argument("-e", "--export-run", type=int, metavar="I", help="print run I as a scenario")
     swp.add_argument("--controller", metavar="NAME", help="with --export-run (the first)")
     swp.add_argument("--quiet", action="store_true", help="no progress line on stderr")
+    swp.add_argument(
+        "--no-figures",
+        action="store_true",
+        help="rows and summary only, no PNG figures (a headless or large sweep)",
+    )
     swp.set_defaults(func=_sweep)
     ani = sub.add_parser("animate", help="animate a run: 3-D helicopter, errors, rotor forces",
                          parents=[limits, overrides])  # fmt: skip
