@@ -9,6 +9,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from heli3dof import jit
@@ -113,3 +114,16 @@ def test_another_copy_of_the_same_source_reuses_the_cache(tmp_path, tree):
         assert (notice in proc.stderr) is cold, proc.stderr
     key = jit.cache_key(ROOT)
     assert list((tmp_path / "cache" / f"numba-{key}" / "sim").glob("*.nbi"))
+
+
+def test_an_inlined_piece_called_from_python_runs_its_python_function_bit_for_bit():
+    # inline_njit pieces have no Python entry point (none is compiled); from Python they run
+    # the Python function, on the same floating-point operations as the compiled code
+    from numba import njit
+
+    from heli3dof import vmath
+
+    assert isinstance(vmath.atan, jit._Piece) or os.environ.get("NUMBA_DISABLE_JIT") == "1"
+    compiled = njit(lambda x: (vmath.atan(x), vmath.tanh(x), vmath.sincos(x)))
+    for x in np.random.default_rng(3).normal(0.0, 3.0, 200):
+        assert compiled(x) == (vmath.atan(x), vmath.tanh(x), vmath.sincos(x))

@@ -30,6 +30,7 @@ from pathlib import Path
 import numba
 from numba import njit, prange
 from numba.core import caching
+from numba.core.registry import CPUDispatcher
 
 _ROOT = Path(__file__).resolve().parent
 _PRUNED = False
@@ -169,14 +170,33 @@ def _used(folder: Path) -> float:
         return 0.0
 
 
+class _Piece(CPUDispatcher):
+    """A compiled piece without a Python entry point (numba builds and compiles no wrapper
+    for it): a call from Python runs the Python function itself, on the same operations."""
+
+    def __call__(self, *args, **kwargs):
+        return self.py_func(*args, **kwargs)
+
+
 def inline_njit(func=None, *, cache: bool = True):
     """``njit`` for a piece of physics or control on scalars and tuples that its callers
     inline: LLVM inlines it (``forceinline``), so a loop over lanes that calls it still
     vectorises, while numba compiles it once instead of copying its IR into every call site
     (numba's ``inline="always"``, which made the single-run and batch compiles about twice as
-    long). ``error_model="numpy"``: a float division by zero gives inf or NaN (caught by the
-    loops' finiteness rules) rather than a zero check that would keep LLVM from vectorising."""
-    decorate = njit(cache=cache, forceinline=True, error_model="numpy")
+    long), and without the Python wrapper numba would compile for every function.
+    ``error_model="numpy"``: a float division by zero gives inf or NaN (caught by the loops'
+    finiteness rules) rather than a zero check that would keep LLVM from vectorising."""
+
+    def decorate(f):
+        if numba.config.DISABLE_JIT:  # type: ignore[attr-defined]  # numba sets it at import
+            return f
+        options = dict(nopython=True, forceinline=True, error_model="numpy",
+                       no_cpython_wrapper=True)  # fmt: skip
+        piece = _Piece(py_func=f, locals={}, targetoptions=options)
+        if cache:
+            piece.enable_caching()
+        return piece
+
     return decorate if func is None else decorate(func)
 
 
