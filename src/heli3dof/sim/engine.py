@@ -336,15 +336,16 @@ def simulate_batch(
     parallel: bool = True,
     method: str = "lanes",
 ) -> BatchResult:
-    """Run N closed loops in parallel (on numba's threads), one per plant in ``plants``.
+    """Run N closed loops in parallel (``numba.get_num_threads()`` threads, ``sim.chunks``),
+    one per plant in ``plants``.
 
     ``x0`` is (6,) or (N, 6); ``reference``, ``disturbances``, ``extensions`` and
     ``sensors`` are one shared object or a sequence of N; ``seeds`` (N integers, default
     all 0) draw each run's sensor noise as ``simulate(seed=...)`` does; ``controllers``
     optionally gives one configuration of the same controller type per run (e.g. swept
     gains) instead of the shared ``controller``. Each run is exactly the single-run loop of
-    ``simulate``. ``parallel=False`` runs them on one thread (same results; much shorter
-    first compile).
+    ``simulate``. ``parallel=False`` runs them on one thread (same results, same compiled
+    kernel).
 
     ``method``: "lanes" (default) runs blocks of ``lanes.LANES`` runs with the plant (and the
     adaptive controller) in SIMD lanes (``sim.lanes``); "scalar" runs each run in the
