@@ -39,9 +39,9 @@ from numba.core import event
 #: machine has timed that kernel itself (a lower figure timed here for another kernel of the
 #: family does not lower them). Measured with an empty cache (``HELI3DOF_CACHE_DIR=$(mktemp
 #: -d)``): the first run and the first batch after it (``python benchmarks/bench_engine.py
-#: --runs 1 --repeat 3 --batch 0 --realistic 0 --no-reference``: 7.8 s and 13.8 s in issue 19,
-#: since the pieces are inlined by LLVM and the batch compiles no parallel wrapper), the first
-#: ``gymnasium.make("heli3dof/Tracking-v0")`` step (gym, 47 s).
+#: --runs 1 --repeat 3 --batch 0 --realistic 0 --no-reference``: 7.8–10.7 s and 10.5–14.3 s
+#: in issue 19, since the pieces are inlined by LLVM and the batch compiles no parallel
+#: wrapper), the first ``gymnasium.make("heli3dof/Tracking-v0")`` step (gym, 47 s).
 REFERENCE_SECONDS = {"loop": 10.0, "batch": 15.0, "gym": 45.0}
 _WHAT = {"loop": "single-run kernel", "batch": "batch kernel", "gym": "gym kernel"}
 _TIMES = "compile-times.json"

@@ -52,13 +52,18 @@ if TYPE_CHECKING:
 
 
 def _keys(
-    table: dict, where: str, allowed: set[str], required: set[str] | frozenset[str] = frozenset()
+    table: dict,
+    where: str,
+    allowed: set[str] | None,
+    required: set[str] | frozenset[str] = frozenset(),
 ) -> None:
+    """``table`` is a table with no key beyond ``allowed`` (None: any key) and every key of
+    ``required``."""
     if not isinstance(table, dict):
         raise ConfigError(f"{where} must be a table, got {table!r}")
-    unknown = sorted(set(table) - allowed)
+    unknown = [] if allowed is None else sorted(set(table) - allowed)
     if unknown:
-        raise ConfigError(f"unknown key(s) {unknown} in {where}; valid: {sorted(allowed)}")
+        raise ConfigError(f"unknown key(s) {unknown} in {where}; valid: {sorted(allowed or ())}")
     missing = sorted(required - set(table))
     if missing:
         raise ConfigError(f"missing key(s) {missing} in {where}")
@@ -111,7 +116,7 @@ def _plant(table: dict, base: HeliParams) -> HeliParams:
 
 
 def _controller(table: dict, base, search=()):
-    _keys(table, "[controller]", set(table) if isinstance(table, dict) else set())
+    _keys(table, "[controller]", None)  # make_controller checks the gains
     gains = dict(table)
     try:
         if "class" in gains:

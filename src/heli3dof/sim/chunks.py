@@ -27,8 +27,8 @@ def run_chunks(batch, N: int, per_chunk: int, args: tuple, parallel: bool):
     ``parallel`` in chunks of at least ``per_chunk`` runs on numba's threads."""
     results = _batch_results(N)
     threads = numba.get_num_threads() if parallel else 1
-    chunks = max(1, min(-(-N // per_chunk), CHUNKS_PER_THREAD * threads))
-    if threads == 1 or chunks == 1:
+    chunks = max(1, min(-(-N // per_chunk), CHUNKS_PER_THREAD * threads)) if threads > 1 else 1
+    if chunks == 1:
         batch(0, 1, *args, *results)
         return results
     if hasattr(batch, "compile"):  # (not with NUMBA_DISABLE_JIT=1) compiled or loaded here, in

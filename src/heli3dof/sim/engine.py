@@ -436,9 +436,8 @@ def simulate_batch(
         plants=P, extensions=ext, x0=X0, control_params=CP, control_state=CS, references=refs,
         jumps=jumps, torques=torques, offsets=offsets, sensors=sens, noise=noise,
     )  # fmt: skip
-    module = lanes if method == "lanes" else kernels
+    module, per_chunk = (lanes, lanes.LANES) if method == "lanes" else (kernels, 1)
     batch = module.batch_for(kind, any(e.active for e in extensions))
-    per_chunk = lanes.LANES if method == "lanes" else 1
     inputs = (tables, Timing(dt, substeps, limits.vector(dt)), n_sig, series)
     with deferred_interrupt():  # a Ctrl-C inside the kernel would crash numba's boxing
         status, samples, metrics = run_chunks(batch, N, per_chunk, inputs, parallel)
